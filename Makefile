@@ -1,0 +1,33 @@
+# Every target bootstraps .venv on first use (python3 -m venv + editable
+# install with the dev and ROS extras), so a fresh clone needs only `make demo`
+# or `make test`.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+# DDS stays on loopback: every run uses the project's own Fast DDS profile.
+export FASTRTPS_DEFAULT_PROFILES_FILE := $(CURDIR)/delta_ros/fastdds_loopback.xml
+export RMW_IMPLEMENTATION ?= rmw_fastrtps_cpp
+export MPLBACKEND := Agg
+OUT ?= out
+
+.PHONY: demo test bench clean venv
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[dev,ros]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-61} $(PY) -m delta_core.demo --out $(OUT)
+
+test: $(STAMP)
+	$(PY) -m pytest -n 2 -q tests
+
+bench: $(STAMP)
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-71} $(PY) -m bench
+
+clean:
+	rm -rf $(VENV) $(OUT) .pytest_cache

@@ -1,0 +1,61 @@
+"""3RUS leg: a rotary arm of length L1 turning about the leg-frame y axis.
+
+In leg frame i (SPEC §1): ``A = (R, 0, 0)``, ``B(θ) = A + L1 (cos θ, 0, -sin θ)``
+(θ > 0 swings the arm down).  This module is the family-specific part the
+kinematics registry finds by name; everything else (rod, platform,
+constraints, dynamics) is shared with the 3PUS.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+FAMILY = "rus"
+JOINT_NAMES = ("theta1", "theta2", "theta3")
+JOINT_UNIT = "rad"
+
+
+def elbow(desc, q):
+    """Rod's base end B_i(q) in the leg frame and its first two q-derivatives.
+
+    ``q`` has shape (..., 3); returns three arrays of shape (..., 3, 3)
+    (leg, xyz).
+    """
+    c, s = np.cos(q), np.sin(q)
+    L1, z = desc.L1, np.zeros_like(q)
+    B = np.stack((desc.R + L1 * c, z, -L1 * s), axis=-1)
+    dB = np.stack((-L1 * s, z, -L1 * c), axis=-1)
+    ddB = np.stack((-L1 * c, z, L1 * s), axis=-1)
+    return B, dB, ddB
+
+
+def leg_ik(desc, e):
+    """Closed-form joint of each leg from ``e = D' - A`` (leg frame, shape (..., 3, 3)).
+
+    |e - L1 (cos θ, 0, -sin θ)| = L2  <=>  e_x cos θ - e_z sin θ = k,
+    k = (|e|² + L1² - L2²) / (2 L1).  With φ = atan2(e_z, e_x) the two roots
+    are θ = -φ ± acos(k/ρ); we take the *elbow-out* branch θ = -φ - acos(k/ρ)
+    (the knee outside the base circle, as built; it gives the thesis's
+    θ = (-0.2348, 0.8105, 0.8105) at P = (0.3, 0, -0.7)).
+    Returns (q, margin): margin = 1 - |k/ρ| < 0 where the leg cannot reach.
+    """
+    L1, L2 = desc.L1, desc.L2
+    ex, ez = e[..., 0], e[..., 2]
+    rho = np.hypot(ex, ez)
+    k = (np.einsum("...i,...i->...", e, e) + L1 * L1 - L2 * L2) / (2.0 * L1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(rho > 0, k / np.where(rho > 0, rho, 1.0), np.inf)
+    margin = 1.0 - np.abs(ratio)
+    q = -np.arctan2(ez, ex) - np.arccos(np.clip(ratio, -1.0, 1.0))
+    q = (q + np.pi) % (2.0 * np.pi) - np.pi
+    return q, margin
+
+
+def actuator_body(desc, q):
+    """Centre of mass of the arm (leg frame) with its q-derivatives, and its spin axis.
+
+    The arm is a uniform bar: CoM at A + L1/2 (cos θ, 0, -sin θ); body-frame
+    angular velocity θ̇ ŷ (x along the arm).
+    """
+    B, dB, ddB = elbow(desc, q)
+    A = np.array([desc.R, 0.0, 0.0])
+    return A + 0.5 * (B - A), 0.5 * dB, 0.5 * ddB, np.array([0.0, 1.0, 0.0])

@@ -1,0 +1,304 @@
+"""Robot descriptions: immutable parameter sets, presets and YAML loading.
+
+A description is data only (Pinocchio's *model*): geometry, masses, inertia,
+joint limits, thresholds and the drive train. Algorithms take it explicitly.
+
+Families
+--------
+``rus``  3RUS: rotary arm of length ``L1`` at ``A_i = (R, 0, 0)`` (leg frame),
+         ``B_i = A_i + L1 (cos θ, 0, -sin θ)``; rod ``L2``.
+``pus``  3PUS: vertical slider, ``B_i = (R, 0, -d)``; rod ``L2`` (the SPEC's ``l``).
+
+Frames follow SPEC §1: O at the base centre, z up, leg frame i is the base
+frame turned by ``alpha[i]`` about z, the platform centre P hangs below.
+
+Staicu's set (§3.4.1.3) is printed with the platform *above* the base plane
+(z_P > 0): his z axis points along gravity.  We mirror it, ``z_ours = -z_Staicu``,
+so every preset hangs below the base with gravity along -z; x, y, the α angles,
+the arm angle convention and the torques are unchanged by that mirror.  The
+``3rus-staicu`` reference path is stored already mirrored.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import DescriptionError
+
+FAMILIES = ("rus", "pus")
+
+
+def _slender(m: float, L: float) -> tuple:
+    """Inertia of a uniform slender bar about its CoM, x along the bar."""
+    i = m * L * L / 12.0
+    return ((0.0, 0.0, 0.0), (0.0, i, 0.0), (0.0, 0.0, i))
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Stepper drive train of one axis (SPEC §7); the same for the three axes.
+
+    The source gives neither the gear ratio nor the lead-screw pitch; the
+    defaults below are documented assumptions and every field is configurable.
+    ``motor_torque_Nm`` is the motor's holding torque (the thesis prints
+    "350 N·m"/"150 N·m", which can only be N·cm for these frame sizes).
+    """
+
+    steps_per_rev: int = 5000
+    gear_ratio: float = 10.0          # motor turns per output turn (rotary)
+    lead_m: float = 0.005             # slider travel per output turn (linear)
+    motor_torque_Nm: float = 3.5
+    safety_factor: float = 0.5        # usable fraction of the geared torque
+    max_step_rate_hz: float = 200_000.0
+    max_accel_steps_s2: float = 2.0e7
+
+    def __post_init__(self):
+        for name in ("gear_ratio", "lead_m", "motor_torque_Nm", "max_step_rate_hz",
+                     "max_accel_steps_s2"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise DescriptionError(f"drive.{name}", f"must be a positive number, got {v!r}")
+        if not (isinstance(self.steps_per_rev, int) and self.steps_per_rev > 0):
+            raise DescriptionError("drive.steps_per_rev", f"must be a positive integer, got {self.steps_per_rev!r}")
+        if not (0 < self.safety_factor <= 1):
+            raise DescriptionError("drive.safety_factor", f"must be in (0, 1], got {self.safety_factor!r}")
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """One Delta robot of family ``rus`` or ``pus`` (SPEC §1, Bảng 1.2/1.3/3.1).
+
+    Lengths in m, masses in kg, inertia in kg·m² about the body's centre of
+    mass in its own frame (arm: x along the arm; rod: x along the rod),
+    angles in rad.  ``m2`` is the total mass of one parallelogram (both bars).
+    ``joint_limits`` are (low, high) of the active joint: θ in rad (rus) or
+    the slider's downward travel d in m (pus).
+    """
+
+    name: str
+    family: str
+    R: float
+    r: float
+    L2: float
+    m1: float
+    m2: float
+    mp: float
+    L1: float = 0.0
+    alpha: tuple = (0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0)
+    I1: tuple | None = None
+    I2: tuple | None = None
+    g: float = 9.81
+    joint_limits: tuple = (-math.pi / 2, math.pi / 2)
+    home: tuple = (0.0, 0.0, -0.5)
+    # Conditioning thresholds (see kinematics.conditioning): a pose whose
+    # active or passive Jacobian is worse than these is refused.
+    max_cond_active: float = 1.0e3
+    max_cond_passive: float = 1.0e3
+    drive: Drive = field(default_factory=Drive)
+    notes: str = ""
+
+    def __post_init__(self):
+        src = self.name
+        if self.family not in FAMILIES:
+            raise DescriptionError("family", f"must be one of {FAMILIES}, got {self.family!r}", src)
+        pos = ["R", "r", "L2"] + (["L1"] if self.family == "rus" else [])
+        for n in pos:
+            v = getattr(self, n)
+            if not _is_num(v) or v <= 0:
+                raise DescriptionError(n, f"must be a positive length in m, got {v!r}", src)
+        for n in ("m1", "m2", "mp"):
+            v = getattr(self, n)
+            if not _is_num(v) or v < 0:
+                raise DescriptionError(n, f"must be a mass >= 0 kg, got {v!r}", src)
+        if not _is_num(self.g) or self.g < 0:
+            raise DescriptionError("g", f"must be >= 0, got {self.g!r}", src)
+        a = _tuple_of(self.alpha, 3, "alpha", src)
+        object.__setattr__(self, "alpha", a)
+        lim = _tuple_of(self.joint_limits, 2, "joint_limits", src)
+        if not lim[0] < lim[1]:
+            raise DescriptionError("joint_limits", f"low must be below high, got {lim}", src)
+        object.__setattr__(self, "joint_limits", lim)
+        object.__setattr__(self, "home", _tuple_of(self.home, 3, "home", src))
+        L1 = self.L1 if self.family == "rus" else 0.0
+        I1 = _slender(self.m1, L1) if self.I1 is None else self.I1
+        I2 = _slender(self.m2, self.L2) if self.I2 is None else self.I2
+        object.__setattr__(self, "I1", _inertia(I1, "I1", src))
+        object.__setattr__(self, "I2", _inertia(I2, "I2", src))
+        for n in ("max_cond_active", "max_cond_passive"):
+            v = getattr(self, n)
+            if not _is_num(v) or v <= 1:
+                raise DescriptionError(n, f"must be a number > 1, got {v!r}", src)
+        if isinstance(self.drive, Mapping):
+            object.__setattr__(self, "drive", _drive_from(self.drive, src))
+        # A description whose home pose is unreachable is useless: refuse it now.
+        from .kinematics import check_pose  # local: kinematics imports this module
+        from .errors import KinematicsError
+        try:
+            check_pose(self, np.asarray(self.home, dtype=float))
+        except KinematicsError as exc:
+            raise DescriptionError("home", f"is not a usable pose: {exc}", src) from None
+
+    # convenience views (derived, never stored twice)
+    @property
+    def joint_names(self) -> tuple:
+        return ("theta1", "theta2", "theta3") if self.family == "rus" else ("d1", "d2", "d3")
+
+    @property
+    def joint_unit(self) -> str:
+        return "rad" if self.family == "rus" else "m"
+
+    @property
+    def I1_array(self) -> np.ndarray:
+        return np.array(self.I1, dtype=float)
+
+    @property
+    def I2_array(self) -> np.ndarray:
+        return np.array(self.I2, dtype=float)
+
+    def with_(self, **changes) -> "RobotDescription":
+        """A copy with some fields changed (re-validated)."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d["drive"] = {f.name: getattr(self.drive, f.name) for f in fields(Drive)}
+        d["alpha"] = list(self.alpha)
+        d["joint_limits"] = list(self.joint_limits)
+        d["home"] = list(self.home)
+        d["I1"] = [list(row) for row in self.I1]
+        d["I2"] = [list(row) for row in self.I2]
+        return d
+
+
+def _is_num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _tuple_of(v, n, name, src) -> tuple:
+    try:
+        t = tuple(float(x) for x in v)
+    except (TypeError, ValueError):
+        raise DescriptionError(name, f"must be a list of {n} numbers, got {v!r}", src) from None
+    if len(t) != n or not all(math.isfinite(x) for x in t):
+        raise DescriptionError(name, f"must be a list of {n} finite numbers, got {v!r}", src)
+    return t
+
+
+def _inertia(v, name, src) -> tuple:
+    try:
+        a = np.array(v, dtype=float)
+    except (TypeError, ValueError):
+        raise DescriptionError(name, "must be a 3x3 matrix or 3 diagonal entries", src) from None
+    if a.shape == (3,):
+        a = np.diag(a)
+    if a.shape != (3, 3) or not np.all(np.isfinite(a)):
+        raise DescriptionError(name, f"must be a 3x3 matrix or 3 diagonal entries, got shape {a.shape}", src)
+    if not np.allclose(a, a.T, atol=1e-12):
+        raise DescriptionError(name, "must be symmetric", src)
+    if np.min(np.linalg.eigvalsh(a)) < -1e-12:
+        raise DescriptionError(name, "must be positive semi-definite", src)
+    return tuple(tuple(float(x) for x in row) for row in a)
+
+
+def _drive_from(d: Mapping, src) -> Drive:
+    known = {f.name for f in fields(Drive)}
+    for k in d:
+        if k not in known:
+            raise DescriptionError(f"drive.{k}", f"unknown field (known: {sorted(known)})", src)
+    try:
+        return Drive(**d)
+    except TypeError as exc:
+        raise DescriptionError("drive", str(exc), src) from None
+
+
+TAU = 2.0 * math.pi
+
+
+def _presets() -> dict:
+    """The four parameter sets of SPEC §1 (built on demand: no module state)."""
+    return {
+        "3rus": dict(
+            name="3rus", family="rus", L1=0.3, L2=0.8, R=0.266, r=0.04,
+            m1=0.42, m2=2 * 0.2, mp=0.75, joint_limits=(-1.2, 1.75),
+            home=(0.0, 0.0, -0.7),
+            drive=dict(gear_ratio=10.0, motor_torque_Nm=3.5),
+            notes="3RUS built at the lab (Bảng 1.2)"),
+        "3pus": dict(
+            name="3pus", family="pus", L2=0.242, R=0.16, r=0.029,
+            m1=0.12, m2=2 * 0.15, mp=0.2, joint_limits=(0.05, 0.6),
+            home=(0.0, 0.0, -0.5),
+            drive=dict(lead_m=0.005, motor_torque_Nm=1.5),
+            notes="3PUS built at the lab (Bảng 1.3); slider travel d downward"),
+        "3rus-li-xu": dict(
+            name="3rus-li-xu", family="rus", L1=0.2, L2=0.2, R=0.16, r=0.12,
+            alpha=(0.0, math.pi / 2, math.pi), m1=0.3, m2=0.1, mp=0.4,
+            joint_limits=(-1.5, 1.9), home=(0.0, 0.0, -0.24),
+            notes="Li & Xu 2005 validation set (Bảng 3.1)"),
+        "3rus-staicu": dict(
+            name="3rus-staicu", family="rus", L1=0.1, L2=0.35, R=0.35, r=0.175,
+            alpha=(math.pi / 3, math.pi, -math.pi / 3), m1=2.5, m2=2 * 5 + 2 * 2,
+            mp=15.0, I1=(0.05, 0.1, 0.1), I2=(0.8, 0.4, 0.8),
+            joint_limits=(-1.5, 1.9), home=(0.0, 0.0, -0.4031),
+            notes="Staicu 2003 (§3.4.1.3); z mirrored: z_ours = -z_Staicu"),
+    }
+
+
+def preset_names() -> tuple:
+    return tuple(_presets())
+
+
+def from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> RobotDescription:
+    """Build a description from a plain mapping (a parsed YAML/TOML file)."""
+    if not isinstance(data, Mapping):
+        raise DescriptionError("<root>", "must be a mapping of field names to values", source)
+    known = {f.name for f in fields(RobotDescription)}
+    for k in data:
+        if k not in known:
+            raise DescriptionError(str(k), f"unknown field (known: {sorted(known)})", source)
+    for k in ("name", "family", "R", "r", "L2", "m1", "m2", "mp"):
+        if k not in data:
+            raise DescriptionError(k, "is required", source)
+    if data.get("family") == "rus" and "L1" not in data:
+        raise DescriptionError("L1", "is required for family 'rus'", source)
+    kw = dict(data)
+    try:
+        desc = RobotDescription(**kw)
+    except DescriptionError as exc:
+        if exc.source != source:
+            raise DescriptionError(exc.field, exc.reason, source) from None
+        raise
+    return desc
+
+
+def load_robot(name_or_path: str | Path) -> RobotDescription:
+    """A preset by name (``3rus``, ``3pus``, ``3rus-li-xu``, ``3rus-staicu``) or a YAML/TOML file."""
+    presets = _presets()
+    key = str(name_or_path)
+    if key in presets:
+        return RobotDescription(**presets[key])
+    path = Path(key)
+    if not path.exists():
+        raise DescriptionError("robot", f"'{key}' is neither a preset {tuple(presets)} nor an existing file")
+    text = path.read_text()
+    try:
+        if path.suffix.lower() == ".toml":
+            import tomllib
+            data = tomllib.loads(text)
+        else:
+            import yaml
+            data = yaml.safe_load(text)
+    except Exception as exc:  # parser errors carry line numbers: keep them
+        raise DescriptionError("<file>", f"cannot be parsed: {exc}".replace("\n", " "), str(path)) from None
+    if isinstance(data, Mapping) and "preset" in data:
+        # ``preset: 3rus`` plus overrides
+        base = presets.get(data["preset"])
+        if base is None:
+            raise DescriptionError("preset", f"unknown preset {data['preset']!r}", str(path))
+        merged = dict(base)
+        merged.update({k: v for k, v in data.items() if k != "preset"})
+        data = merged
+    return from_mapping(data, str(path))
