@@ -236,13 +236,13 @@ def _presets() -> dict:
         "3rus-li-xu": dict(
             name="3rus-li-xu", family="rus", L1=0.2, L2=0.2, R=0.16, r=0.12,
             alpha=(0.0, math.pi / 2, math.pi), m1=0.3, m2=0.1, mp=0.4,
-            joint_limits=(-1.5, 1.9), home=(0.0, 0.0, -0.24),
+            joint_limits=(-1.5, 1.9), home=(0.0, 0.0, -0.29),
             notes="Li & Xu 2005 validation set (Bảng 3.1)"),
         "3rus-staicu": dict(
             name="3rus-staicu", family="rus", L1=0.1, L2=0.35, R=0.35, r=0.175,
             alpha=(math.pi / 3, math.pi, -math.pi / 3), m1=2.5, m2=2 * 5 + 2 * 2,
             mp=15.0, I1=(0.05, 0.1, 0.1), I2=(0.8, 0.4, 0.8),
-            joint_limits=(-1.5, 1.9), home=(0.0, 0.0, -0.4031),
+            joint_limits=(-1.5, 1.9), home=(0.0, 0.0, -0.3331),
             notes="Staicu 2003 (§3.4.1.3); z mirrored: z_ours = -z_Staicu"),
     }
 

@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import InputError
 from ..kinematics import IKResult, inverse_kinematics
 from . import bodies as _b
-from . import model1, model2
+from . import model1, model2, newton_euler
 
 MODELS: dict[int, ModuleType] = {1: model1, 2: model2}
 
@@ -90,14 +90,23 @@ class InverseDynamicsResult:
         return self.tau.max(axis=0) - self.tau.min(axis=0)
 
 
-def inverse_dynamics_state(desc, model: int, s, ds, dds, multipliers: bool = False):
+def inverse_dynamics_state(desc, model: int, s, ds, dds, multipliers: bool = False,
+                           method: str = "legs"):
     """τ_a = Rᵀ (M s̈ + C ṡ + g) (3.29) at given states; optionally λ.
 
     λ solves Φ_zᵀ λ = −Q_z (the rows of the dependent coordinates carry no
     actuator), so that M s̈ + C ṡ + g + Φ_sᵀ λ = [τ_a; 0] (2.20).
+    ``method="legs"`` (default) evaluates this per leg without forming the
+    matrices (newton_euler); ``"matrices"`` builds Q from the body Jacobians
+    and solves with the dense Φ_z — slower, kept as the reference route.
     """
     mod = get_model(model)
     s, ds, dds = np.atleast_2d(s), np.atleast_2d(ds), np.atleast_2d(dds)
+    if method == "legs":
+        f = newton_euler.model1_tau if int(model) == 1 else newton_euler.model2_tau
+        return f(desc, s, ds, dds, multipliers)
+    if method != "matrices":
+        raise InputError("method", f"must be 'legs' or 'matrices', got {method!r}")
     Q = _b.generalized_force(mod.bodies(desc, s, ds), ds, dds)
     Phi = mod.constraint_jacobian(desc, s)
     lam = -np.linalg.solve(np.swapaxes(Phi[:, :, 3:], 1, 2), Q[:, 3:, None])[..., 0]

@@ -1,0 +1,241 @@
+"""Every plot of the numeric core (PNG through matplotlib's Agg renderer).
+
+Each function takes result objects and an output path, writes one PNG and
+returns its path.  Figures are built with ``matplotlib.figure.Figure``
+directly (no pyplot): no global figure state, no GUI backend, safe in tests
+running in parallel and in headless ROS nodes.
+
+Functions
+---------
+``plot_torques``            τ_i(t) of one or several inverse-dynamics results
+                            (models overlaid; the difference of two below).
+``plot_torque_comparison``  scenarios side by side (e.g. T = 10 s and T = 1 s),
+                            models overlaid in each column.
+``plot_joints``             q, q̇, q̈ of an IK result.
+``plot_path``               the platform path in 3D (with the robot drawn at
+                            the first sample when a description is given) and
+                            its top and side views.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+# Line styles per overlaid result: model curves stay tellable apart in grey print.
+_STYLES = ("-", "--", ":", "-.")
+_JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
+
+
+def _figure(width_in, height_in):
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width_in, height_in), dpi=110, layout="constrained")
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # Figure.savefig renders PNG with the Agg canvas whatever MPLBACKEND says.
+    fig.savefig(path, format="png")
+    return path
+
+
+def _times(t) -> np.ndarray:
+    """Accept a time array or anything with a ``t`` attribute (a Trajectory)."""
+    return np.asarray(getattr(t, "t", t), dtype=float)
+
+
+def _labels(desc):
+    """(effort symbol, effort unit, joint symbol, joint unit) of a family."""
+    if desc is not None and getattr(desc, "family", "rus") == "pus":
+        return "F", "N", "d", "m"
+    if desc is None:
+        return "τ", "N·m or N", "q", "rad or m"
+    return "τ", "N·m", "θ", "rad"
+
+
+def _as_mapping(results) -> Mapping:
+    if isinstance(results, Mapping):
+        return results
+    return {f"model {getattr(results, 'model', '?')}": results}
+
+
+def _robot_name(desc) -> str:
+    return "" if desc is None else f"{desc.name}: "
+
+
+def plot_torques(results, t, path, desc=None, title: str | None = None) -> Path:
+    """τ_i(t), one row per joint; several results (e.g. models 1 and 2) overlaid.
+
+    ``results``: an InverseDynamicsResult or a mapping label -> result (all on
+    the same time samples ``t``).  With exactly two results a fourth row shows
+    their difference (second minus first), which is what a model comparison
+    is about.
+    """
+    res = _as_mapping(results)
+    tt = _times(t)
+    sym, unit, _, _ = _labels(desc)
+    two = len(res) == 2
+    rows = 4 if two else 3
+    fig = _figure(9.0, 2.1 * rows + 0.6)
+    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+    for k, (label, r) in enumerate(res.items()):
+        tau = np.atleast_2d(r.tau)
+        for i in range(3):
+            axes[i].plot(tt, tau[:, i], _STYLES[k % len(_STYLES)], lw=1.4,
+                         label=f"{label}: max|{sym}{i + 1}| = {np.abs(tau[:, i]).max():.4g} {unit}")
+    for i in range(3):
+        axes[i].set_ylabel(f"{sym}{i + 1} [{unit}]")
+        axes[i].grid(True, alpha=0.3)
+        axes[i].legend(loc="best", fontsize=8)
+    if two:
+        (la, ra), (lb, rb) = res.items()
+        d = np.atleast_2d(rb.tau) - np.atleast_2d(ra.tau)
+        for i in range(3):
+            axes[3].plot(tt, d[:, i], color=_JOINT_COLOURS[i], lw=1.2, label=f"joint {i + 1}")
+        axes[3].set_ylabel(f"Δ{sym} [{unit}]")
+        axes[3].set_title(f"difference: {lb} − {la}", fontsize=9)
+        axes[3].grid(True, alpha=0.3)
+        axes[3].legend(loc="upper right", fontsize=8, ncol=3)
+    axes[-1].set_xlabel("t [s]")
+    what = "actuator forces" if sym == "F" else "actuator torques"
+    fig.suptitle(title or f"{_robot_name(desc)}{what} (inverse dynamics)")
+    return _save(fig, path)
+
+
+def plot_torque_comparison(scenarios: Mapping, path, desc=None, title: str | None = None) -> Path:
+    """Scenarios side by side: one column each, one row per joint, results overlaid.
+
+    ``scenarios``: mapping column title -> (t, {label: InverseDynamicsResult}).
+    Each column has its own time axis (a 10 s and a 1 s circle fit together).
+    """
+    sym, unit, _, _ = _labels(desc)
+    cols = len(scenarios)
+    fig = _figure(4.6 * cols + 0.6, 7.2)
+    # rows share y so that a slow and a fast scenario compare at a glance
+    axes = fig.subplots(3, cols, squeeze=False, sharey="row")
+    for c, (name, (t, res)) in enumerate(scenarios.items()):
+        tt = _times(t)
+        for k, (label, r) in enumerate(_as_mapping(res).items()):
+            tau = np.atleast_2d(r.tau)
+            for i in range(3):
+                axes[i, c].plot(tt, tau[:, i], _STYLES[k % len(_STYLES)], lw=1.4,
+                                label=f"{label} (max|{sym}| {np.abs(tau[:, i]).max():.3g} {unit})")
+        axes[0, c].set_title(name)
+        for i in range(3):
+            axes[i, c].grid(True, alpha=0.3)
+            axes[i, c].legend(loc="best", fontsize=8)
+            if c == 0:
+                axes[i, c].set_ylabel(f"{sym}{i + 1} [{unit}]")
+        axes[2, c].set_xlabel("t [s]")
+    fig.suptitle(title or f"{_robot_name(desc)}model comparison")
+    return _save(fig, path)
+
+
+def plot_joints(ik, t, path, desc=None, title: str | None = None) -> Path:
+    """Active joints q, q̇, q̈ (three rows, the three joints overlaid) of an IKResult."""
+    tt = _times(t)
+    _, _, jsym, junit = _labels(desc)
+    fig = _figure(9.0, 7.0)
+    axes = fig.subplots(3, 1, sharex=True)
+    rows = ((ik.q, f"{jsym} [{junit}]"), (ik.dq, f"d{jsym}/dt [{junit}/s]"),
+            (ik.ddq, f"d²{jsym}/dt² [{junit}/s²]"))
+    for ax, (v, ylabel) in zip(axes, rows):
+        v = np.atleast_2d(v)
+        for i in range(3):
+            ax.plot(tt, v[:, i], color=_JOINT_COLOURS[i], lw=1.4, label=f"{jsym}{i + 1}")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8, ncol=3)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title or f"{_robot_name(desc)}joint trajectories")
+    return _save(fig, path)
+
+
+def _robot_segments(desc, q, P):
+    """Base triangle, actuator segments, rods and platform triangle at one pose (base frame)."""
+    from .kinematics import family, leg_rotations
+
+    Rz = leg_rotations(desc)
+    q = np.asarray(q, dtype=float)[None]
+    B = np.einsum("lij,lj->li", Rz, family(desc).elbow(desc, q)[0][0])
+    A = np.einsum("lij,j->li", Rz, np.array([desc.R, 0.0, 0.0]))
+    D = np.asarray(P, dtype=float) + np.einsum("lij,j->li", Rz, np.array([desc.r, 0.0, 0.0]))
+    if desc.family == "pus":
+        lo, hi = desc.joint_limits
+        # the slider rails, drawn over the travel range
+        acts = [(Rz[i] @ [desc.R, 0.0, -lo], Rz[i] @ [desc.R, 0.0, -hi]) for i in range(3)]
+    else:
+        acts = [(A[i], B[i]) for i in range(3)]
+    return A, acts, B, D
+
+
+def plot_path(P, path, desc=None, q=None, title: str | None = None) -> Path:
+    """Platform path: 3D view (robot drawn at the first sample if ``desc`` is given), x–y and x–z views.
+
+    ``P`` is an (N, 3) array, an IKResult or a Trajectory (anything with
+    ``P`` or ``s``).  ``q``: active joints at the first sample for the
+    drawing; computed by IK when omitted.
+    """
+    import mpl_toolkits.mplot3d  # noqa: F401  registers the 3d projection
+
+    if hasattr(P, "P"):
+        P = P.P
+    elif hasattr(P, "s"):
+        P = np.atleast_2d(P.s)[:, -3:]
+    P = np.atleast_2d(np.asarray(P, dtype=float))
+    fig = _figure(13.0, 4.8)
+    gs = fig.add_gridspec(1, 3, width_ratios=(1.3, 1, 1))
+    ax3 = fig.add_subplot(gs[0, 0], projection="3d")
+    axt = fig.add_subplot(gs[0, 1])
+    axs = fig.add_subplot(gs[0, 2])
+    ax3.plot(P[:, 0], P[:, 1], P[:, 2], color="tab:red", lw=1.6, label="platform centre P")
+    ax3.scatter(*P[0], color="k", s=18, label="start")
+    if desc is not None:
+        if q is None:
+            from .kinematics import inverse_kinematics
+
+            q = inverse_kinematics(desc, P[0], check=False).q
+        A, acts, B, D = _robot_segments(desc, q, P[0])
+        loop = lambda X: np.vstack((X, X[:1]))  # noqa: E731
+        ax3.plot(*loop(A).T, color="0.3", lw=2.0, label="base")
+        ax3.plot(*loop(D).T, color="tab:purple", lw=2.0, label="platform (at start)")
+        for i in range(3):
+            a0, a1 = acts[i]
+            ax3.plot(*np.stack((a0, a1)).T, color="tab:blue", lw=2.5,
+                     label="arms" if (i == 0 and desc.family == "rus") else
+                     ("slider rails" if i == 0 else None))
+            ax3.plot(*np.stack((B[i], D[i])).T, color="tab:gray", lw=1.2, label="rods" if i == 0 else None)
+        pts = np.vstack((P, A, B, D))
+    else:
+        pts = P
+    # equal scale on the three axes, or circles look like ellipses
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    c, h = (lo + hi) / 2, max((hi - lo).max() / 2, 1e-3)
+    ax3.set_xlim(c[0] - h, c[0] + h)
+    ax3.set_ylim(c[1] - h, c[1] + h)
+    ax3.set_zlim(c[2] - h, c[2] + h)
+    ax3.set_box_aspect((1, 1, 1))
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
+        axis.set_major_locator(MaxNLocator(5))
+    ax3.set_xlabel("x [m]", labelpad=6)
+    ax3.set_ylabel("y [m]", labelpad=6)
+    ax3.set_zlabel("z [m]", labelpad=8)
+    ax3.tick_params(labelsize=7)
+    fig.legend(*ax3.get_legend_handles_labels(), loc="lower left", fontsize=7, ncol=2)
+    ax3.set_title("3D view")
+    for ax, (i, j), name in ((axt, (0, 1), "top view (x–y)"), (axs, (0, 2), "side view (x–z)")):
+        ax.plot(P[:, i], P[:, j], color="tab:red", lw=1.6)
+        ax.plot(P[0, i], P[0, j], "ko", ms=4, label="start")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("xyz"[i] + " [m]")
+        ax.set_ylabel("xyz"[j] + " [m]")
+        ax.grid(True, alpha=0.3)
+        ax.set_title(name)
+        ax.legend(loc="best", fontsize=8)
+    fig.suptitle(title or f"{_robot_name(desc)}platform path")
+    return _save(fig, path)
