@@ -23,6 +23,8 @@ from typing import Mapping
 
 import numpy as np
 
+from .errors import InputError, check_finite
+
 # Line styles per overlaid result: model curves stay tellable apart in grey print.
 _STYLES = ("-", "--", ":", "-.")
 _JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
@@ -44,7 +46,21 @@ def _save(fig, path) -> Path:
 
 def _times(t) -> np.ndarray:
     """Accept a time array or anything with a ``t`` attribute (a Trajectory)."""
-    return np.asarray(getattr(t, "t", t), dtype=float)
+    tt = np.asarray(getattr(t, "t", t), dtype=float)
+    if tt.ndim != 1 or tt.size == 0:
+        raise InputError("t", f"must be a non-empty 1-D array of times, got shape {tt.shape}")
+    check_finite("t", tt)
+    return tt
+
+
+def _series(name, v, n) -> np.ndarray:
+    """An (n, 3) series matching n time samples, or a clear InputError."""
+    a = np.atleast_2d(np.asarray(v, dtype=float))
+    if a.shape != (n, 3):
+        raise InputError(name, f"must have shape ({n}, 3) to match the {n} time samples, got {a.shape}")
+    # NaNs would silently leave gaps in a curve: refuse them
+    check_finite(name, a)
+    return a
 
 
 def _labels(desc):
@@ -58,6 +74,8 @@ def _labels(desc):
 
 def _as_mapping(results) -> Mapping:
     if isinstance(results, Mapping):
+        if not results:
+            raise InputError("results", "nothing to plot (empty mapping)")
         return results
     return {f"model {getattr(results, 'model', '?')}": results}
 
@@ -66,7 +84,7 @@ def _robot_name(desc) -> str:
     return "" if desc is None else f"{desc.name}: "
 
 
-def plot_torques(results, t, path, desc=None, title: str | None = None) -> Path:
+def torques_figure(results, t, desc=None, title: str | None = None):
     """τ_i(t), one row per joint; several results (e.g. models 1 and 2) overlaid.
 
     ``results``: an InverseDynamicsResult or a mapping label -> result (all on
@@ -81,8 +99,8 @@ def plot_torques(results, t, path, desc=None, title: str | None = None) -> Path:
     rows = 4 if two else 3
     fig = _figure(9.0, 2.1 * rows + 0.6)
     axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
-    for k, (label, r) in enumerate(res.items()):
-        tau = np.atleast_2d(r.tau)
+    taus = {label: _series(f"tau of {label}", r.tau, tt.size) for label, r in res.items()}
+    for k, (label, tau) in enumerate(taus.items()):
         for i in range(3):
             axes[i].plot(tt, tau[:, i], _STYLES[k % len(_STYLES)], lw=1.4,
                          label=f"{label}: max|{sym}{i + 1}| = {np.abs(tau[:, i]).max():.4g} {unit}")
@@ -91,8 +109,8 @@ def plot_torques(results, t, path, desc=None, title: str | None = None) -> Path:
         axes[i].grid(True, alpha=0.3)
         axes[i].legend(loc="best", fontsize=8)
     if two:
-        (la, ra), (lb, rb) = res.items()
-        d = np.atleast_2d(rb.tau) - np.atleast_2d(ra.tau)
+        (la, ta), (lb, tb) = taus.items()
+        d = tb - ta
         for i in range(3):
             axes[3].plot(tt, d[:, i], color=_JOINT_COLOURS[i], lw=1.2, label=f"joint {i + 1}")
         axes[3].set_ylabel(f"Δ{sym} [{unit}]")
@@ -102,10 +120,15 @@ def plot_torques(results, t, path, desc=None, title: str | None = None) -> Path:
     axes[-1].set_xlabel("t [s]")
     what = "actuator forces" if sym == "F" else "actuator torques"
     fig.suptitle(title or f"{_robot_name(desc)}{what} (inverse dynamics)")
-    return _save(fig, path)
+    return fig
 
 
-def plot_torque_comparison(scenarios: Mapping, path, desc=None, title: str | None = None) -> Path:
+def plot_torques(results, t, path, desc=None, title: str | None = None) -> Path:
+    """Write :func:`torques_figure` as a PNG; returns the path."""
+    return _save(torques_figure(results, t, desc, title), path)
+
+
+def torque_comparison_figure(scenarios: Mapping, desc=None, title: str | None = None):
     """Scenarios side by side: one column each, one row per joint, results overlaid.
 
     ``scenarios``: mapping column title -> (t, {label: InverseDynamicsResult}).
@@ -113,13 +136,15 @@ def plot_torque_comparison(scenarios: Mapping, path, desc=None, title: str | Non
     """
     sym, unit, _, _ = _labels(desc)
     cols = len(scenarios)
-    fig = _figure(4.6 * cols + 0.6, 7.2)
+    if cols == 0:
+        raise InputError("scenarios", "nothing to plot (empty mapping)")
+    fig = _figure(max(4.6 * cols + 0.6, 7.0), 7.2)
     # rows share y so that a slow and a fast scenario compare at a glance
     axes = fig.subplots(3, cols, squeeze=False, sharey="row")
     for c, (name, (t, res)) in enumerate(scenarios.items()):
         tt = _times(t)
         for k, (label, r) in enumerate(_as_mapping(res).items()):
-            tau = np.atleast_2d(r.tau)
+            tau = _series(f"tau of {label} ({name})", r.tau, tt.size)
             for i in range(3):
                 axes[i, c].plot(tt, tau[:, i], _STYLES[k % len(_STYLES)], lw=1.4,
                                 label=f"{label} (max|{sym}| {np.abs(tau[:, i]).max():.3g} {unit})")
@@ -131,10 +156,15 @@ def plot_torque_comparison(scenarios: Mapping, path, desc=None, title: str | Non
                 axes[i, c].set_ylabel(f"{sym}{i + 1} [{unit}]")
         axes[2, c].set_xlabel("t [s]")
     fig.suptitle(title or f"{_robot_name(desc)}model comparison")
-    return _save(fig, path)
+    return fig
 
 
-def plot_joints(ik, t, path, desc=None, title: str | None = None) -> Path:
+def plot_torque_comparison(scenarios: Mapping, path, desc=None, title: str | None = None) -> Path:
+    """Write :func:`torque_comparison_figure` as a PNG; returns the path."""
+    return _save(torque_comparison_figure(scenarios, desc, title), path)
+
+
+def joints_figure(ik, t, desc=None, title: str | None = None):
     """Active joints q, q̇, q̈ (three rows, the three joints overlaid) of an IKResult."""
     tt = _times(t)
     _, _, jsym, junit = _labels(desc)
@@ -143,7 +173,7 @@ def plot_joints(ik, t, path, desc=None, title: str | None = None) -> Path:
     rows = ((ik.q, f"{jsym} [{junit}]"), (ik.dq, f"d{jsym}/dt [{junit}/s]"),
             (ik.ddq, f"d²{jsym}/dt² [{junit}/s²]"))
     for ax, (v, ylabel) in zip(axes, rows):
-        v = np.atleast_2d(v)
+        v = _series("joint trajectory", v, tt.size)
         for i in range(3):
             ax.plot(tt, v[:, i], color=_JOINT_COLOURS[i], lw=1.4, label=f"{jsym}{i + 1}")
         ax.set_ylabel(ylabel)
@@ -151,7 +181,12 @@ def plot_joints(ik, t, path, desc=None, title: str | None = None) -> Path:
         ax.legend(loc="best", fontsize=8, ncol=3)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(title or f"{_robot_name(desc)}joint trajectories")
-    return _save(fig, path)
+    return fig
+
+
+def plot_joints(ik, t, path, desc=None, title: str | None = None) -> Path:
+    """Write :func:`joints_figure` as a PNG; returns the path."""
+    return _save(joints_figure(ik, t, desc, title), path)
 
 
 def _robot_segments(desc, q, P):
@@ -172,7 +207,7 @@ def _robot_segments(desc, q, P):
     return A, acts, B, D
 
 
-def plot_path(P, path, desc=None, q=None, title: str | None = None) -> Path:
+def path_figure(P, desc=None, q=None, title: str | None = None):
     """Platform path: 3D view (robot drawn at the first sample if ``desc`` is given), x–y and x–z views.
 
     ``P`` is an (N, 3) array, an IKResult or a Trajectory (anything with
@@ -186,6 +221,9 @@ def plot_path(P, path, desc=None, q=None, title: str | None = None) -> Path:
     elif hasattr(P, "s"):
         P = np.atleast_2d(P.s)[:, -3:]
     P = np.atleast_2d(np.asarray(P, dtype=float))
+    if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] == 0:
+        raise InputError("path", f"must be a non-empty (N, 3) array of points, got shape {P.shape}")
+    check_finite("path", P)
     fig = _figure(13.0, 4.8)
     gs = fig.add_gridspec(1, 3, width_ratios=(1.3, 1, 1))
     ax3 = fig.add_subplot(gs[0, 0], projection="3d")
@@ -238,4 +276,9 @@ def plot_path(P, path, desc=None, q=None, title: str | None = None) -> Path:
         ax.set_title(name)
         ax.legend(loc="best", fontsize=8)
     fig.suptitle(title or f"{_robot_name(desc)}platform path")
-    return _save(fig, path)
+    return fig
+
+
+def plot_path(P, path, desc=None, q=None, title: str | None = None) -> Path:
+    """Write :func:`path_figure` as a PNG; returns the path."""
+    return _save(path_figure(P, desc, q, title), path)
