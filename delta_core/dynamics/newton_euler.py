@@ -16,16 +16,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kinematics import family, leg_rotations, rod_direction
+from ..kinematics import cross, family, leg_rotations, rod_direction, vec3
 
 
 def _solve_columns(U, r):
     """Solve Σ_i μ_i U[:, i, :] = r for μ (N, 3) by Cramer's rule (U rows are the vectors)."""
     u1, u2, u3 = U[:, 0], U[:, 1], U[:, 2]
-    c23, c31, c12 = np.cross(u2, u3), np.cross(u3, u1), np.cross(u1, u2)
-    det = np.einsum("ni,ni->n", u1, c23)
-    return np.stack((np.einsum("ni,ni->n", r, c23), np.einsum("ni,ni->n", r, c31),
-                     np.einsum("ni,ni->n", r, c12)), -1) / det[:, None]
+    c23, c31, c12 = cross(u2, u3), cross(u3, u1), cross(u1, u2)
+    det = (u1 * c23).sum(-1)
+    return vec3((r * c23).sum(-1), (r * c31).sum(-1), (r * c12).sum(-1)) / det[:, None]
 
 
 def _actuator(desc, fam, Rz, q, dq, ddq):
@@ -62,11 +61,11 @@ def model1_tau(desc, s, ds, dds, multipliers=False):
     Qb = h * np.einsum("nli,nli->nl", ub, F)
     # rod rotation, body frame: ω = (ȧ sb, ȧ cb, ḃ)
     sb, cb = np.sin(b), np.cos(b)
-    w = np.stack((da * sb, da * cb, db), -1)
-    al = np.stack((dda * sb + da * db * cb, dda * cb - da * db * sb, ddb), -1)
+    w = vec3(da * sb, da * cb, db)
+    al = vec3(dda * sb + da * db * cb, dda * cb - da * db * sb, ddb)
     I2 = desc.I2_array
     Iw = w @ I2.T
-    tq = al @ I2.T + np.cross(w, Iw)
+    tq = al @ I2.T + cross(w, Iw)
     Qa = Qa + sb * tq[..., 0] + cb * tq[..., 1]
     Qb = Qb + tq[..., 2]
     QP = desc.mp * ddP

@@ -13,12 +13,14 @@ return arrays with the same leading shape.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from types import ModuleType
 
 import numpy as np
 
 from ..errors import InputError, SingularityError, UnreachableError
 from . import pus, rus
+from .vectors import cross, vec3  # noqa: F401  (re-exported)
 
 FAMILIES: dict[str, ModuleType] = {"rus": rus, "pus": pus}
 
@@ -29,11 +31,21 @@ def family(desc) -> ModuleType:
 
 
 def leg_rotations(desc) -> np.ndarray:
-    """A_z(α_i) for the three legs, shape (3, 3, 3): base ← leg frame."""
-    a = np.asarray(desc.alpha, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros(3), np.ones(3)
-    return np.stack((np.stack((c, -s, z), -1), np.stack((s, c, z), -1), np.stack((z, z, o), -1)), -2)
+    """A_z(α_i) for the three legs, shape (3, 3, 3): base ← leg frame (read-only)."""
+    return _rotations(desc.alpha)
+
+
+@lru_cache(maxsize=64)
+def _rotations(alpha: tuple) -> np.ndarray:
+    # a pure memo of a function of the (immutable) α angles: the hot paths ask often
+    a = np.asarray(alpha, dtype=float)
+    Rz = np.zeros((3, 3, 3))
+    Rz[:, 0, 0] = Rz[:, 1, 1] = np.cos(a)
+    Rz[:, 1, 0] = np.sin(a)
+    Rz[:, 0, 1] = -np.sin(a)
+    Rz[:, 2, 2] = 1.0
+    Rz.flags.writeable = False
+    return Rz
 
 
 def _batch(x, name, width=3):
@@ -56,13 +68,13 @@ def rod_direction(a, b):
     Returns u, u_a, u_b, u_aa, u_ab, u_bb, each (..., 3).
     """
     ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
-    z = np.zeros_like(a)
-    u = np.stack((ca * cb, sb, -sa * cb), -1)
-    ua = np.stack((-sa * cb, z, -ca * cb), -1)
-    ub = np.stack((-ca * sb, cb, sa * sb), -1)
-    uaa = np.stack((-ca * cb, z, sa * cb), -1)
-    uab = np.stack((sa * sb, z, ca * sb), -1)
-    ubb = np.stack((-ca * cb, -sb, sa * cb), -1)
+    cacb, sacb, casb, sasb = ca * cb, sa * cb, ca * sb, sa * sb
+    u = vec3(cacb, sb, -sacb)
+    ua = vec3(-sacb, 0.0, -cacb)
+    ub = vec3(-casb, cb, sasb)
+    uaa = vec3(-cacb, 0.0, sacb)
+    uab = vec3(sasb, 0.0, casb)
+    ubb = vec3(-cacb, -sb, sacb)
     return u, ua, ub, uaa, uab, ubb
 
 
@@ -312,7 +324,7 @@ def forward_kinematics(desc, q, check: bool = True):
     ey = t3 - i[:, None] * ex
     j = np.linalg.norm(ey, axis=-1)
     ey = ey / j[:, None]
-    ez = np.cross(ex, ey)
+    ez = cross(ex, ey)
     x = d / 2.0  # equal radii
     y = (i * i + j * j - 2.0 * i * x) / (2.0 * j)
     h2 = L * L - x * x - y * y

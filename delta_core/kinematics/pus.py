@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .vectors import vec3
+
 FAMILY = "pus"
 JOINT_NAMES = ("d1", "d2", "d3")
 JOINT_UNIT = "m"
@@ -15,8 +17,8 @@ def elbow(desc, q):
     """Slider point B_i(d) in the leg frame and its first two d-derivatives, (..., 3, 3)."""
     z = np.zeros_like(q)
     one = np.ones_like(q)
-    B = np.stack((desc.R * one, z, -q), axis=-1)
-    dB = np.stack((z, z, -one), axis=-1)
+    B = vec3(desc.R * one, z, -q)
+    dB = vec3(z, z, -one)
     return B, dB, np.zeros_like(B)
 
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .vectors import vec3
+
 FAMILY = "rus"
 JOINT_NAMES = ("theta1", "theta2", "theta3")
 JOINT_UNIT = "rad"
@@ -22,9 +24,9 @@ def elbow(desc, q):
     """
     c, s = np.cos(q), np.sin(q)
     L1, z = desc.L1, np.zeros_like(q)
-    B = np.stack((desc.R + L1 * c, z, -L1 * s), axis=-1)
-    dB = np.stack((-L1 * s, z, -L1 * c), axis=-1)
-    ddB = np.stack((-L1 * c, z, L1 * s), axis=-1)
+    B = vec3(desc.R + L1 * c, z, -L1 * s)
+    dB = vec3(-L1 * s, z, -L1 * c)
+    ddB = vec3(-L1 * c, z, L1 * s)
     return B, dB, ddB
 
 
