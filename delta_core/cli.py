@@ -360,11 +360,25 @@ class _IDResult:
         self.model, self.tau = model, tau
 
 
-def cmd_inverse_dynamics(args) -> int:
+def read_trajectory(path):
+    """The trajectory module's CSV reader; any content error names the file."""
     from .trajectory import read_csv
 
+    try:
+        return read_csv(path)
+    except OSError:
+        raise
+    except (ValueError, KeyError, IndexError) as exc:
+        msg = _one_line(exc)
+        if isinstance(exc, DeltaError) and str(path) in msg:
+            raise
+        raise InputError(str(path), msg if isinstance(exc, DeltaError)
+                         else f"cannot be read as a trajectory CSV: {msg}") from None
+
+
+def cmd_inverse_dynamics(args) -> int:
     desc = _load(args)
-    traj = read_csv(args.trajectory)
+    traj = read_trajectory(args.trajectory)
     N = len(traj.t)
     if N == 0:
         raise InputError(str(args.trajectory), "holds no samples")
