@@ -35,7 +35,10 @@ PROG = "delta-core"
 EXIT_USAGE = 2          # user errors: bad input of any kind
 EXIT_INTERNAL = 1       # a bug: reported on one line all the same
 PROGRESS_MIN_SAMPLES = 50_000   # below this the work takes well under a second
-CHUNK_SAMPLES = 20_000          # bounded memory for model 1's (N, 12, 12) blocks
+# Inverse dynamics runs in chunks: bounded memory, and (measured) 5000-sample
+# chunks are as fast as one big batch or faster (cache-sized temporaries).
+CHUNK_SAMPLES = 5_000
+WRITE_CHUNK_ROWS = 20_000
 PATHS = ("reference", "circle", "helix", "line", "p2p", "pick-and-place")
 
 
@@ -343,10 +346,10 @@ def write_columns(path, columns, data, progress: Progress | None = None) -> None
     try:
         with open(tmp, "w", newline="") as fh:
             fh.write(",".join(columns) + "\n")
-            for a in range(0, len(data), CHUNK_SAMPLES):
-                np.savetxt(fh, data[a:a + CHUNK_SAMPLES], fmt="%.17g", delimiter=",")
+            for a in range(0, len(data), WRITE_CHUNK_ROWS):
+                np.savetxt(fh, data[a:a + WRITE_CHUNK_ROWS], fmt="%.17g", delimiter=",")
                 if progress is not None:
-                    progress.update(min(a + CHUNK_SAMPLES, len(data)))
+                    progress.update(min(a + WRITE_CHUNK_ROWS, len(data)))
         os.replace(tmp, path)
     finally:
         if tmp.exists():

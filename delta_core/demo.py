@@ -84,10 +84,18 @@ def inertial_scaling(slow: Scenario, fast: Scenario) -> float:
     Lumping half of each rod at either end keeps its potential energy (the
     rod's centre is the mean of its ends), so the models differ only in
     inertia, and time-scaling a path by T scales every inertial term by 1/T²:
-    the ratio must be (T_slow / T_fast)² whatever the sampling.
+    the ratio must be (T_slow / T_fast)².  Compared at the same phases t/T
+    (the fast run's phases are a subset of the slow run's at one rate), so
+    the figure is exact, not limited by where the samples fall.
     """
-    d = lambda sc: np.abs(sc.m2.tau - sc.m1.tau).max()  # noqa: E731
-    return float(d(fast) / d(slow))
+    ph_s, ph_f = slow.t / slow.period_s, fast.t / fast.period_s
+    idx = np.clip(np.searchsorted(ph_s, ph_f - 1e-12), 0, len(ph_s) - 1)
+    match = np.abs(ph_s[idx] - ph_f) < 1e-9
+    if not match.any():  # unrelated sampling: compare the peaks
+        idx, match = np.arange(len(ph_s)), slice(None)
+    d_slow = np.abs(slow.m2.tau[idx[match]] - slow.m1.tau[idx[match]]).max()
+    d_fast = np.abs(fast.m2.tau[match] - fast.m1.tau[match]).max()
+    return float(d_fast / d_slow)
 
 
 def main(argv=None) -> int:

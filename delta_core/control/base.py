@@ -1,0 +1,106 @@
+"""Controller interface (ros2_control / dm_control style): reset, then update.
+
+``update(t, desired, measured) -> τ`` with t in float seconds, desired a
+JointTarget (q, q̇, q̈ of the active joints) and measured a JointMeasurement
+(q, q̇).  All arrays are (3,) or batched (K, 3); the controller's internal
+state (integral, network weights) is owned by the object and exposed as
+``state``.  The model terms M̄, C̄, ḡ of (4.11) come from the *design* model
+(1 or 2) at the measured state — the controller never sees the plant.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..dynamics.reduced import mixed_matrices
+from ..errors import InputError, SingularityError
+from ..kinematics import conditioning, forward_kinematics
+
+
+@dataclass(frozen=True)
+class JointTarget:
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+
+
+@dataclass(frozen=True)
+class JointMeasurement:
+    q: np.ndarray
+    dq: np.ndarray
+
+
+def _as_batch(name, a, K=None):
+    a = np.asarray(a, dtype=float)
+    b = np.atleast_2d(a)
+    if b.ndim != 2 or b.shape[1] != 3 or (K is not None and b.shape[0] != K):
+        raise InputError(name, f"must have shape (3,) or (K, 3), got {a.shape}")
+    if not np.all(np.isfinite(b)):
+        bad = int(np.argwhere(~np.isfinite(b))[0, 0])
+        raise InputError(name, "contains a non-finite value", bad if a.ndim == 2 else None)
+    return b
+
+
+class Controller:
+    """Base class: checks inputs, evaluates the design model, keeps the clock."""
+
+    name = "base"
+
+    def __init__(self, desc, design_model: int = 1, gains=None):
+        if int(design_model) not in (1, 2):
+            raise InputError("design_model", f"must be 1 or 2, got {design_model!r}")
+        self.desc = desc
+        self.design_model = int(design_model)
+        self.gains = gains
+        self.reset()
+
+    def reset(self) -> None:
+        self._t_prev = None
+        self._state = {}
+
+    @property
+    def state(self) -> dict:
+        """A copy of the internal state (arrays), for logging and tests."""
+        return {k: np.array(v) for k, v in self._state.items()}
+
+    def _dt(self, t: float) -> float:
+        if not np.isfinite(t):
+            raise InputError("t", f"must be finite, got {t!r}")
+        dt = 0.0 if self._t_prev is None else float(t) - self._t_prev
+        if dt < 0:
+            raise InputError("t", f"went backwards ({t!r} after {self._t_prev!r}); call reset() first")
+        self._t_prev = float(t)
+        return dt
+
+    def model_terms(self, q, dq):
+        """(M̄, C̄, ḡ) of the design model at the measured state; refuses singular states."""
+        P = forward_kinematics(self.desc, q, check=False)
+        act, pas = conditioning(self.desc, q, np.atleast_2d(P))
+        if not (np.all(act <= self.desc.max_cond_active) and np.all(pas <= self.desc.max_cond_passive)
+                and np.all(np.isfinite(P))):
+            raise SingularityError("measured configuration is singular or near-singular; "
+                                   "no torque can be computed", None, np.atleast_2d(P)[0])
+        return mixed_matrices(self.desc, self.design_model, q, dq)
+
+    def update(self, t: float, desired: JointTarget, measured: JointMeasurement) -> np.ndarray:
+        single = np.ndim(measured.q) == 1
+        q = _as_batch("measured.q", measured.q)
+        K = q.shape[0]
+        dq = _as_batch("measured.dq", measured.dq, K)
+        qd = np.broadcast_to(_as_batch("desired.q", desired.q), (K, 3))
+        dqd = np.broadcast_to(_as_batch("desired.dq", desired.dq), (K, 3))
+        ddqd = np.broadcast_to(_as_batch("desired.ddq", desired.ddq), (K, 3))
+        dt = self._dt(t)
+        tau = self._law(dt, q, dq, qd, dqd, ddqd)
+        if not np.all(np.isfinite(tau)):
+            raise SingularityError("controller produced a non-finite torque")
+        return tau[0] if single else tau
+
+    def _law(self, dt, q, dq, qd, dqd, ddqd):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+def mv(A, x):
+    """Batched matrix-vector product (K, 3, 3) @ (K, 3)."""
+    return np.einsum("kij,kj->ki", A, x)

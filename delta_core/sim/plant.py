@@ -1,0 +1,199 @@
+"""The simulated robot (SPEC §5): forward dynamics in the three active joints.
+
+The plant integrates the mixed-coordinate ODE M̄(q) q̈ = τ − h(q, q̇) − d̄
+(4.12), h = C̄ q̇ + ḡ, on the state (q, q̇) only; the dependent coordinates
+(rod angles, platform) are recovered in closed form at every evaluation.
+So f(s) = 0 and Φ_s ṡ = 0 hold to rounding by construction (the drift is
+still measured and reported), unlike the Baumgarte-stabilised 12-coordinate
+DAE of the thesis (``sim.baumgarte``), which is kept as the literal reference.
+
+A plant may be perturbed — M, C and g scaled by ``scale`` (1.2 in the thesis)
+— and disturbed by an additive generalized force d(t) in the model-1 layout
+(12 entries), and may saturate its actuators at ``torque_limit``.
+Everything is batched: q, q̇ of shape (K, 3) run K robots in lock-step.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..dynamics import energies, get_model
+from ..dynamics.reduced import mixed_state, mixed_terms
+from ..errors import InputError, SingularityError, check_finite
+from ..kinematics import check_pose, conditioning
+
+
+def spec_disturbance(desc) -> Callable[[float], np.ndarray]:
+    """d(t) = [sin 20t, cos 20t, sin 20t, cos 20t, …] (12 entries; ×1/3 for the 3PUS) (§4.3)."""
+    amp = 1.0 / 3.0 if desc.family == "pus" else 1.0
+
+    def d(t: float) -> np.ndarray:
+        s, c = np.sin(20.0 * t), np.cos(20.0 * t)
+        return amp * np.tile([s, c], 6)
+
+    return d
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """Time and active-joint state; q, dq have shape (3,) or (K, 3)."""
+
+    t: float
+    q: np.ndarray
+    dq: np.ndarray
+
+
+@dataclass(frozen=True)
+class Plant:
+    """Model-1 (or model-2) robot integrated with fixed-step RK4 or adaptive DOP853.
+
+    ``substeps``: RK4 steps per ``step`` call (the control period is apart
+    from the integrator's step); ``method="adaptive"`` uses scipy's DOP853
+    with ``rtol``/``atol`` instead.
+    """
+
+    desc: object
+    model: int = 1
+    scale: float = 1.0
+    disturbance: Callable[[float], np.ndarray] | None = None
+    torque_limit: np.ndarray | None = None
+    substeps: int = 1
+    method: str = "rk4"
+    rtol: float = 1e-10
+    atol: float = 1e-12
+    damping: float = 0.0
+    _n: int = field(init=False, repr=False, default=12)
+
+    def __post_init__(self):
+        get_model(self.model)
+        object.__setattr__(self, "_n", get_model(self.model).N_COORDS)
+        sc = np.asarray(self.scale, dtype=float)
+        if not (np.all(np.isfinite(sc)) and np.all(sc > 0)):
+            raise InputError("scale", f"must be positive factor(s), got {self.scale!r}")
+        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+            raise InputError("substeps", f"must be an integer >= 1, got {self.substeps!r}")
+        if self.method not in ("rk4", "adaptive"):
+            raise InputError("method", f"must be 'rk4' or 'adaptive', got {self.method!r}")
+        if self.torque_limit is not None:
+            lim = np.broadcast_to(np.asarray(self.torque_limit, dtype=float), (3,)).copy()
+            if not np.all(lim > 0):
+                raise InputError("torque_limit", f"must be positive, got {self.torque_limit!r}")
+            object.__setattr__(self, "torque_limit", lim)
+
+    @classmethod
+    def perturbed(cls, desc, scale: float = 1.2, **kw) -> "Plant":
+        """The thesis's perturbed plant: M, C, g × 1.2 and the sin/cos disturbance."""
+        return cls(desc, scale=scale, disturbance=spec_disturbance(desc), **kw)
+
+    @classmethod
+    def exact_and_perturbed(cls, desc, scale: float = 1.2, **kw) -> "Plant":
+        """Two robots in lock-step: row 0 exact, row 1 perturbed (for side-by-side runs)."""
+        d = spec_disturbance(desc)
+        return cls(desc, scale=(1.0, scale), disturbance=lambda t: np.stack((np.zeros(12), d(t))), **kw)
+
+    # -- state helpers -------------------------------------------------------
+    def initial_state(self, P0, t0: float = 0.0) -> PlantState:
+        """At rest at platform point P0 (refused if unreachable or near-singular)."""
+        q = check_pose(self.desc, np.asarray(P0, dtype=float))
+        return PlantState(float(t0), np.array(q, dtype=float), np.zeros_like(q))
+
+    def coordinates(self, state: PlantState):
+        """(s, ṡ) of the plant's model at the state (model layout)."""
+        st = mixed_state(self.desc, self.model, np.atleast_2d(state.q), np.atleast_2d(state.dq))
+        single = np.ndim(state.q) == 1
+        return (st.s[0], st.ds[0]) if single else (st.s, st.ds)
+
+    def platform(self, state: PlantState) -> np.ndarray:
+        st = mixed_state(self.desc, self.model, np.atleast_2d(state.q), np.atleast_2d(state.dq))
+        return st.P[0] if np.ndim(state.q) == 1 else st.P
+
+    def constraint_residual(self, state: PlantState):
+        """(max |f(s)|, max |Φ_s ṡ|): the drift of the position and velocity constraints."""
+        mod = get_model(self.model)
+        st = mixed_state(self.desc, self.model, np.atleast_2d(state.q), np.atleast_2d(state.dq))
+        f = np.abs(mod.constraints(self.desc, st.s)).max()
+        v = np.abs(np.einsum("nij,nj->ni", mod.constraint_jacobian(self.desc, st.s), st.ds)).max()
+        return float(f), float(v)
+
+    def energy(self, state: PlantState) -> np.ndarray:
+        """Mechanical energy T + π of the nominal model (no scale), (K,) or scalar."""
+        st = mixed_state(self.desc, self.model, np.atleast_2d(state.q), np.atleast_2d(state.dq))
+        T, V = energies(self.desc, self.model, st.s, st.ds)
+        E = T + V
+        return E[0] if np.ndim(state.q) == 1 else E
+
+    # -- dynamics -------------------------------------------------------------
+    def acceleration(self, t: float, q, dq, tau) -> np.ndarray:
+        """q̈ = M̄⁻¹ (τ − scale·h − d̄ − damping·q̇), batched (K, 3)."""
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+            raise SingularityError(f"the plant state became non-finite at t = {t:.6g} s "
+                                   "(it passed through a singular configuration)")
+        with np.errstate(all="ignore"):
+            st = mixed_state(self.desc, self.model, q, dq)
+        if not np.all(np.isfinite(st.s)):
+            raise SingularityError("the plant reached a configuration with no platform position "
+                                   f"(t = {t:.6g} s)")
+        with np.errstate(all="ignore"):
+            M, h, _ = mixed_terms(self.desc, self.model, q, dq, st)
+        scale = np.asarray(self.scale, dtype=float).reshape(-1, 1)   # one per robot, or shared
+        rhs = tau - scale * h - self.damping * dq
+        if self.disturbance is not None:
+            d = np.asarray(self.disturbance(t), dtype=float)
+            if d.shape[-1] != 12:
+                raise InputError("disturbance", f"must return 12 entries (model-1 layout), got {d.shape}")
+            if self.model == 2:
+                d = d[..., np.r_[0:3, 9:12]]
+            rhs = rhs - np.einsum("nki,nk->ni", st.R, np.broadcast_to(d, st.s.shape))
+        return np.linalg.solve(scale[..., None] * M, rhs[..., None])[..., 0]
+
+    def _saturate(self, tau):
+        if self.torque_limit is None:
+            return tau
+        return np.clip(tau, -self.torque_limit, self.torque_limit)
+
+    def step(self, state: PlantState, tau, dt: float) -> PlantState:
+        """Advance by dt with τ held constant (zero-order hold)."""
+        single = np.ndim(state.q) == 1
+        q, dq = np.atleast_2d(state.q).astype(float), np.atleast_2d(state.dq).astype(float)
+        tau = self._saturate(np.broadcast_to(np.asarray(tau, dtype=float), q.shape))
+        check_finite("torque", tau)
+        if not (dt > 0 and np.isfinite(dt)):
+            raise InputError("dt", f"must be a positive time step, got {dt!r}")
+        t = state.t
+        if self.method == "rk4":
+            h = dt / self.substeps
+            for _ in range(self.substeps):
+                k1q, k1v = dq, self.acceleration(t, q, dq, tau)
+                k2q, k2v = dq + 0.5 * h * k1v, self.acceleration(t + 0.5 * h, q + 0.5 * h * k1q, dq + 0.5 * h * k1v, tau)
+                k3q, k3v = dq + 0.5 * h * k2v, self.acceleration(t + 0.5 * h, q + 0.5 * h * k2q, dq + 0.5 * h * k2v, tau)
+                k4q, k4v = dq + h * k3v, self.acceleration(t + h, q + h * k3q, dq + h * k3v, tau)
+                q = q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
+                dq = dq + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+                t = t + h
+        else:
+            from scipy.integrate import solve_ivp
+            K = q.shape[0]
+
+            def rhs(tt, y):
+                yy = y.reshape(2, K, 3)
+                return np.concatenate((yy[1], self.acceleration(tt, yy[0], yy[1], tau))).ravel()
+
+            sol = solve_ivp(rhs, (t, t + dt), np.concatenate((q, dq)).ravel(), method="DOP853",
+                            rtol=self.rtol, atol=self.atol)
+            if not sol.success:
+                raise SingularityError(f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}")
+            y = sol.y[:, -1].reshape(2, K, 3)
+            q, dq, t = y[0], y[1], t + dt
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+            raise SingularityError(f"the plant state became non-finite at t = {t:.6g} s")
+        return PlantState(t, q[0] if single else q, dq[0] if single else dq)
+
+    def check_configuration(self, state: PlantState) -> None:
+        """Raise SingularityError if the state is too near a singular configuration."""
+        q = np.atleast_2d(state.q)
+        P = mixed_state(self.desc, self.model, q, np.zeros_like(q)).P
+        act, pas = conditioning(self.desc, q, P)
+        if np.any(act > self.desc.max_cond_active) or np.any(pas > self.desc.max_cond_passive):
+            raise SingularityError(f"plant near a singular configuration at t = {state.t:.6g} s")
