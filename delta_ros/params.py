@@ -209,7 +209,8 @@ class ParameterSet:
         try:
             config = build(dict(values))
         except (DeltaError, ValueError, TypeError) as exc:
-            name = getattr(exc, "name", None) or "parameters"
+            name = (getattr(exc, "name", None) or getattr(exc, "field", None)
+                    or getattr(exc, "what", None) or "parameters")
             raise ParameterError(name, getattr(exc, "reason", None) or str(exc)) from None
         self.values = values
         apply(config)

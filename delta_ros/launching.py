@@ -1,0 +1,42 @@
+"""Running one node class alone, as the rclpy examples' ``main()`` does."""
+from __future__ import annotations
+
+import sys
+
+from delta_core.errors import DeltaError
+
+from .dds import DdsConfigError, ensure_loopback
+
+
+def run_node(node_cls, args=None) -> int:
+    """init → construct → spin until Ctrl-C/shutdown → destroy; returns the exit status.
+
+    A refused parameter (or any other DeltaError at start-up) ends with exit
+    status 2 and one line on stderr, no traceback.
+    """
+    try:
+        ensure_loopback()
+    except DdsConfigError as exc:
+        print(f"delta-ros: {exc}", file=sys.stderr)
+        return 2
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        try:
+            node = node_cls()
+        except DeltaError as exc:
+            print(f"delta-ros: {node_cls.NAME}: {exc}", file=sys.stderr)
+            return 2
+        if hasattr(node, "autostart"):
+            node.autostart()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

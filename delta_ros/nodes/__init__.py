@@ -1,0 +1,1 @@
+"""The node classes; each module has main() for `delta-ros node NAME`."""

@@ -1,0 +1,22 @@
+"""QoS profiles of the suite's topics (one place, documented in the README).
+
+control: joint_states, effort_commands, tracking_error, platform_pose —
+    reliable, volatile, keep last 10 (a lock-step loop must not lose a message).
+latched: platform_trajectory, joint_trajectory — reliable, transient local,
+    keep last 1, so a node started later still gets the current trajectory.
+"""
+from __future__ import annotations
+
+from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy)
+
+
+def control_qos(depth: int = 10) -> QoSProfile:
+    return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=QoSReliabilityPolicy.RELIABLE,
+                      durability=QoSDurabilityPolicy.VOLATILE)
+
+
+def latched_qos() -> QoSProfile:
+    return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=QoSReliabilityPolicy.RELIABLE,
+                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
