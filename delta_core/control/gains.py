@@ -114,11 +114,11 @@ def _table(family: str, design_model: int) -> dict:
     # Ours: moderate gains that respect the 1 kHz sampling (poles well below
     # the Nyquist rate) and reach 1e-4 m on the perturbed plant; see README.
     tuned = {
-        "pd": dict(kp=6400, kd=160) if rus else dict(kp=6400, kd=160),
-        "pid": dict(kp=6400, kd=160, ki=40000) if rus else dict(kp=6400, kd=160, ki=40000),
-        "smc": dict(k_pd=60, k_s=20, lam=60) if rus else dict(k_pd=60, k_s=40, lam=60),
-        "rbf-smc": dict(k=60, lam=60, eta=1.1, gamma=20, **RBF_NET) if rus
-        else dict(k=60, lam=60, eta=1.1, gamma=40, **RBF_NET),
+        "pd": dict(kp=6400, kd=160),
+        "pid": dict(kp=6400, kd=160, ki=40000),
+        "smc": dict(k_pd=60, k_s=60, lam=150) if rus else dict(k_pd=400, k_s=80, lam=150),
+        "rbf-smc": dict(k=60, lam=150, eta=1.1, gamma=60, **RBF_NET) if rus
+        else dict(k=400, lam=150, eta=1.1, gamma=80, **RBF_NET),
     }
     return {"text": text, "code": code, "tuned": tuned}
 

@@ -49,7 +49,11 @@ def _rotations(alpha: tuple) -> np.ndarray:
 
 
 def _batch(x, name, width=3):
-    a = np.asarray(x, dtype=float)
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(name, f"must be numbers of shape ({width},) or (N, {width}), got {type(x).__name__} "
+                         f"{str(x)[:60]}") from None
     single = a.ndim == 1
     a = np.atleast_2d(a)
     if a.ndim != 2 or a.shape[1] != width:
@@ -191,6 +195,12 @@ def _check(desc, P, q, margin, act, pas, offset=0):
         n, leg = map(int, bad[0])
         raise UnreachableError(f"joint {q[n, leg]:.6g} {desc.joint_unit if hasattr(desc, 'joint_unit') else ''} "
                                f"is outside the joint limits [{lo:.6g}, {hi:.6g}]", where(n), P[n], leg)
+    side = assembly_side(desc, q, P)
+    bad = np.argwhere(side >= 0)
+    if bad.size:
+        n = int(bad[0, 0])
+        raise UnreachableError("pose is in the other assembly mode (platform above the plane of the "
+                               "rods' elbow ends); forward kinematics would not return it", where(n), P[n])
     bad = np.argwhere(~(act <= desc.max_cond_active))
     if bad.size:
         n, leg = map(int, bad[0])
@@ -201,6 +211,25 @@ def _check(desc, P, q, margin, act, pas, offset=0):
         n = int(bad[0, 0])
         raise SingularityError(f"near a forward (passive) singularity: conditioning "
                                f"{pas[n]:.4g} > {desc.max_cond_passive:.4g}", where(n), P[n])
+
+
+def _sphere_centres(desc, q):
+    """C_i = A_z(α_i)(B_i(q_i) − (r, 0, 0)): P lies on the spheres |P − C_i| = L2."""
+    B, _, _ = family(desc).elbow(desc, q)
+    return np.einsum("lij,nlj->nli", leg_rotations(desc), B - np.array([desc.r, 0.0, 0.0]))
+
+
+def assembly_side(desc, q, P):
+    """Signed side of P w.r.t. the plane of the sphere centres (normal oriented up), (N,).
+
+    Negative: the working mode (platform below the elbows), the branch that
+    ``forward_kinematics`` returns; zero: the forward singularity (rods
+    coplanar); positive: the other assembly mode, refused.
+    """
+    C = _sphere_centres(desc, q)
+    n = cross(C[:, 1] - C[:, 0], C[:, 2] - C[:, 0])
+    n = n * np.where(n[:, 2:3] < 0, -1.0, 1.0)
+    return ((P - C[:, 0]) * n).sum(-1)
 
 
 def check_pose(desc, P, sample_offset: int | None = None):
@@ -311,9 +340,7 @@ def forward_kinematics(desc, q, check: bool = True):
             n, leg = map(int, bad[0])
             raise UnreachableError(f"joint value {qb[n, leg]:.6g} is outside the joint limits "
                                    f"[{lo:.6g}, {hi:.6g}]", None if single else n, None, leg)
-    Rz = leg_rotations(desc)
-    B, _, _ = family(desc).elbow(desc, qb)
-    C = np.einsum("lij,nlj->nli", Rz, B - np.array([desc.r, 0.0, 0.0]))
+    C = _sphere_centres(desc, qb)
     L = desc.L2
     c1, c2, c3 = C[:, 0], C[:, 1], C[:, 2]
     ex = c2 - c1
@@ -337,7 +364,9 @@ def forward_kinematics(desc, q, check: bool = True):
     h = np.sqrt(np.maximum(h2, 0.0))
     base = c1 + x[:, None] * ex + y[:, None] * ey
     P1, P2 = base + h[:, None] * ez, base - h[:, None] * ez
-    P = np.where((P1[:, 2] < P2[:, 2])[:, None], P1, P2)
+    # the working mode: below the centres' plane (normal oriented up), as assembly_side
+    up = np.where(ez[:, 2:3] < 0, -1.0, 1.0)
+    P = np.where(up > 0, P2, P1)
     ill = (j / np.maximum(d, 1e-300) < 1e-6) | (h < 1e-9 * L)
     if np.any(ill):
         for n in np.flatnonzero(ill):

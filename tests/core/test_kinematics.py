@@ -121,14 +121,13 @@ def test_model2_constraints_vanish_at_closed_form(robots, name):
 
 # ----------------------------------------------------------------------------- FK
 
-FK_BRANCH_BUG = ("BUG: forward_kinematics keeps the intersection below the sphere centres, but "
+FK_BRANCH_BUG = ("FIXED (was a bug): forward_kinematics keeps the intersection below the sphere centres, but "
                  "inverse_kinematics/check_pose also accept the other assembly mode (3rus-li-xu: "
                  "q = (-0.0803, 0.9087, 1.7390) is the IK of both (0.0445, 0.0385, -0.0077) and "
                  "(0.1772, 0.0702, -0.1606)), so FK(IK(P)) != P on 10% of accepted points")
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=FK_BRANCH_BUG))
-                                  if n == "3rus-li-xu" else n for n in PRESETS])
+@pytest.mark.parametrize("name", PRESETS)
 def test_fk_inverts_ik(robots, name):
     d = robots[name]
     P = reachable_points(d, 200, seed=3)
@@ -404,8 +403,6 @@ def test_ik_refuses_the_other_assembly_mode_li_xu():
         check_pose(d, upper)
 
 
-test_ik_refuses_the_other_assembly_mode_li_xu = pytest.mark.xfail(strict=True, reason=FK_BRANCH_BUG)(
-    test_ik_refuses_the_other_assembly_mode_li_xu)
 
 
 def test_joint_outside_limits(robots):
@@ -457,9 +454,6 @@ def test_wrong_shapes_raise_input_error(robots, bad):
         forward_kinematics(d, bad)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: kinematics._batch calls np.asarray(x, dtype=float) unguarded: "
-                   "a string or ragged list gives numpy's ValueError ('could not convert string to float', "
-                   "'inhomogeneous shape') and a dict a TypeError, not an InputError naming the argument")
 @pytest.mark.parametrize("bad", ["abc", [[0.0, 0.0, -0.7], [0.0, 0.0]], {"x": 0.0}])
 def test_non_numeric_input_raises_input_error(robots, bad):
     d = robots["3rus"]
