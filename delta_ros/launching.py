@@ -30,8 +30,6 @@ def run_node(node_cls, args=None) -> int:
         except DeltaError as exc:
             print(f"delta-ros: {node_cls.NAME}: {exc}", file=sys.stderr)
             return 2
-        if hasattr(node, "autostart"):
-            node.autostart()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -1,0 +1,265 @@
+"""controller: follows ``joint_trajectory`` against ``joint_states`` and publishes torques.
+
+Like ros2_control's joint_trajectory_controller it interpolates between the
+trajectory's points (quintic with positions, velocities and accelerations;
+cubic or linear with fewer fields), a new trajectory replacing the current
+one from its start time (header.stamp; 0 = now), an empty one stopping (hold
+the current desired position), and with no trajectory it holds the position
+it found.  Unlike it, the control law is the core's model-based controller
+(``make_controller``: pd, pid, smc, rbf-smc on design model 1 or 2), and the
+output is ``effort_commands`` (std_msgs/Float64MultiArray, joints in the
+robot's order: forward_command_controller's convention).
+
+One command is computed per received joint state (event-driven, so a
+lock-step simulator and the controller advance together); its time is the
+state's stamp.  ``tracking_error`` (sensor_msgs/JointState, same stamp):
+position = q − qᵈ, velocity = q̇ − q̇ᵈ, effort = the command.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from delta_core import load_robot
+from delta_core.control import CONTROLLERS, JointMeasurement, JointTarget, make_controller
+from delta_core.control.gains import GAIN_TYPES, load_gains
+from delta_core.errors import DeltaError
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from .. import diagnostics as dg
+from ..convert import parse_joint_trajectory, time_msg
+from ..interpolation import PiecewiseSpline
+from ..launching import run_node
+from ..params import Param, ParameterSet, robot_param
+from ..qos import control_qos, latched_qos
+from ..validation import MessageError, Refusals, check_age, float_array, joint_indices, stamp_ns
+
+
+def gain_prefix(controller: str) -> str:
+    """Parameter namespace of a controller's gain overrides (``rbf-smc`` → ``rbf_smc``)."""
+    return controller.replace("-", "_")
+
+
+def gain_params() -> list:
+    """One override parameter per gain of every controller (empty = from the gain set)."""
+    out = []
+    for ctrl, cls in GAIN_TYPES.items():
+        for f in fields(cls):
+            name = f"{gain_prefix(ctrl)}.{f.name}"
+            what = f"{ctrl} gain {f.name}"
+            if "str" in str(f.type):
+                out.append(Param(name, "", f"{what} ('' = from the gain set)"))
+            elif "float" == str(f.type):
+                out.append(Param(name, (), f"{what}: [] = from the gain set, or [value]",
+                                 lengths=(0, 1), kind="float[]"))
+            else:
+                out.append(Param(name, (), f"{what}: [] = from the gain set, [one value] for "
+                                 "all joints or [j1, j2, j3]", lengths=(0, 1, 3), kind="float[]"))
+    return out
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    desc: object
+    controller: object
+    max_state_age_s: float
+    hold_without_trajectory: bool
+
+
+def build_config(v) -> ControllerConfig:
+    desc = load_robot(v["robot"])
+    name, dm = v["controller"], int(v["design_model"])
+    gains = load_gains(name, desc, dm, v["gains"])
+    over = {}
+    for f in fields(GAIN_TYPES[name]):
+        val = v[f"{gain_prefix(name)}.{f.name}"]
+        if val in ((), ""):
+            continue
+        over[f.name] = val if isinstance(val, str) else (val[0] if len(val) == 1 else list(val))
+    if over:
+        data = {f.name: getattr(gains, f.name) for f in fields(gains)}
+        data.update(over)
+        gains = load_gains(name, desc, dm, data)
+    return ControllerConfig(desc, make_controller(name, desc, dm, gains), float(v["max_state_age_s"]),
+                            bool(v["hold_without_trajectory"]))
+
+
+class ControllerNode(Node):
+    NAME = "controller"
+
+    def __init__(self, node_name: str = NAME, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.cfg: ControllerConfig | None = None
+        self.refusals = Refusals(self)
+        self.cycles = 0
+        self.errors = 0
+        self.last_error = ""
+        self._reset_state()
+        self.params = ParameterSet(self, [
+            robot_param(),
+            Param("controller", "pd", "control law", choices=CONTROLLERS),
+            Param("design_model", 1, "dynamic model the controller is designed on: 1 rigid rods, "
+                  "2 point masses", low=1, high=2),
+            Param("gains", "text", "gain set: text, code, tuned, or a YAML file"),
+            *gain_params(),
+            Param("max_state_age_s", 0.5, "refuse joint states older than this (node clock); 0 = "
+                  "no check", low=0.0),
+            Param("hold_without_trajectory", True, "with no trajectory, hold the position found "
+                  "(false: send nothing until a trajectory arrives, so a lock-step simulator waits)"),
+        ], build_config, self._apply)
+        self.effort_pub = self.create_publisher(Float64MultiArray, "effort_commands", control_qos())
+        self.error_pub = self.create_publisher(JointState, "tracking_error", control_qos())
+        self.diag_pub = self.create_publisher(DiagnosticArray, dg.TOPIC, 10)
+        self.create_subscription(JointState, "joint_states", self._on_state, control_qos())
+        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, latched_qos())
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # -- configuration ----------------------------------------------------------
+    def _apply(self, cfg: ControllerConfig) -> None:
+        changed_robot = self.cfg is not None and cfg.desc != self.cfg.desc
+        self.cfg = cfg
+        self._names = cfg.desc.joint_names
+        if changed_robot:
+            self._reset_state()
+
+    def _reset_state(self) -> None:
+        self._segments = []          # [(start_ns, PiecewiseSpline)], later starts win
+        self._hold = None
+        self._t0_ns = None
+        self._last_ns = None
+        self._pending = None
+        if self.cfg is not None:
+            self.cfg.controller.reset()
+
+    def _on_reset(self, request, response):
+        self._reset_state()
+        response.success = True
+        response.message = "controller state, trajectory and clock origin cleared"
+        return response
+
+    # -- trajectory ---------------------------------------------------------------
+    def _desired(self, t_ns: int):
+        """(q, dq, ddq) at absolute t_ns, or None with nothing to follow."""
+        seg = None
+        for start, sp in self._segments:
+            if start <= t_ns:
+                seg = (start, sp)
+        if seg is not None:
+            return seg[1].evaluate(t_ns - seg[0])
+        if self._hold is not None:
+            z = np.zeros(3)
+            return self._hold.copy(), z, z.copy()
+        return None
+
+    def _now_ns(self) -> int:
+        return self._last_ns if self._last_ns is not None else self.get_clock().now().nanoseconds
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        try:
+            pts = parse_joint_trajectory(msg, self._names)
+        except MessageError as exc:
+            self.refusals.refuse("joint_trajectory", exc)
+            return
+        now = self._now_ns()
+        start = pts.start_ns if pts.start_ns > 0 else now
+        current = self._desired(start)
+        if pts.empty:                                   # stop: hold where the desired is
+            if current is not None:
+                self._hold = current[0]
+            self._segments = []
+            self.get_logger().info("empty trajectory: holding position")
+            return
+        if start + int(pts.t_ns[-1]) < now:
+            self.refusals.refuse("joint_trajectory", MessageError(
+                "header.stamp", f"is stale: the trajectory ended {(now - start - int(pts.t_ns[-1])) * 1e-9:.6g}"
+                " s ago", "stamp"))
+            return
+        if current is None and self._pending is not None:
+            current = (self._pending[1], self._pending[2], np.zeros(3))
+        try:
+            sp = PiecewiseSpline(pts.t_ns, pts.x, pts.dx, pts.ddx, start=current)
+        except ValueError as exc:
+            self.refusals.refuse("joint_trajectory", exc, "content")
+            return
+        # replace from its start time on (joint_trajectory_controller's rule)
+        self._segments = [s for s in self._segments if s[0] < start] + [(start, sp)]
+        self._hold = None
+        if self._pending is not None:       # a state was waiting for a trajectory
+            self._answer()
+
+    # -- control ---------------------------------------------------------------------
+    def _on_state(self, msg: JointState) -> None:
+        try:
+            idx = joint_indices(msg.name, self._names, "name")
+            n = len(msg.name)
+            pos = float_array(msg.position, n, "position")
+            vel = float_array(msg.velocity, n, "velocity")
+            q, dq = pos[idx], vel[idx]
+            t_ns = stamp_ns(msg.header.stamp)
+            if t_ns == 0 and self._t0_ns is None and not self.get_parameter("use_sim_time").value:
+                raise MessageError("header.stamp", "is zero (unset)", "stamp")
+            check_age(t_ns, self.get_clock().now().nanoseconds, self.cfg.max_state_age_s)
+            if self._last_ns is not None and t_ns < self._last_ns:
+                raise MessageError("header.stamp", f"went backwards ({(self._last_ns - t_ns) * 1e-9:.6g} s "
+                                   "before the last state; call ~/reset after restarting a simulation)",
+                                   "stamp")
+        except MessageError as exc:
+            self.refusals.refuse("joint_states", exc)
+            return
+        if self._last_ns is not None and t_ns == self._last_ns:
+            return                       # a re-sent state already answered
+        if self._hold is None and not self._segments and self.cfg.hold_without_trajectory:
+            self._hold = q.copy()
+        self._pending = (t_ns, q, dq)
+        self._answer()
+
+    def _answer(self) -> None:
+        t_ns, q, dq = self._pending
+        des = self._desired(t_ns)
+        if des is None:
+            return                       # wait for a trajectory (lock-step friendly)
+        if self._t0_ns is None:
+            self._t0_ns = t_ns
+        qd, dqd, ddqd = des
+        t = (t_ns - self._t0_ns) * 1e-9 if self._t0_ns else t_ns * 1e-9
+        try:
+            tau = self.cfg.controller.update(t, JointTarget(qd, dqd, ddqd), JointMeasurement(q, dq))
+        except DeltaError as exc:
+            self.errors += 1
+            self.last_error = str(exc)
+            self.get_logger().error(f"no command computed at t = {t:.6f} s: {exc}",
+                                    throttle_duration_sec=1.0)
+            self._pending = None
+            self._last_ns = t_ns
+            return
+        self._pending = None
+        self._last_ns = t_ns
+        self.cycles += 1
+        cmd = Float64MultiArray()
+        cmd.data = tau.tolist()
+        self.effort_pub.publish(cmd)
+        err = JointState(name=list(self._names), position=(q - qd).tolist(),
+                         velocity=(dq - dqd).tolist(), effort=cmd.data)
+        err.header.stamp = time_msg(t_ns)
+        self.error_pub.publish(err)
+
+    def _publish_diagnostics(self) -> None:
+        mode = "following" if self._segments else ("holding" if self._hold is not None else "waiting")
+        level = dg.ERROR if self.last_error else dg.OK
+        self.diag_pub.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
+            self.get_fully_qualified_name(), level, self.last_error or mode, mode=mode,
+            controller=self.cfg.controller.name, design_model=self.cfg.controller.design_model,
+            cycles=self.cycles, errors=self.errors, refused=self.refusals.total)))
+
+
+def main(args=None) -> int:
+    return run_node(ControllerNode, args)

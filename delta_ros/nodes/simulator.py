@@ -1,0 +1,354 @@
+"""simulator: the core's plant (model 1; optionally perturbed and disturbed) as a ROS robot.
+
+Subscribes ``effort_commands`` (std_msgs/Float64MultiArray, the active
+joints in the robot's order) and publishes ``joint_states``
+(sensor_msgs/JointState: the active joints with position, velocity and the
+applied effort, then the passive rod angles psi/theta1..3 and gamma1..3 with
+position and velocity), ``platform_pose`` (geometry_msgs/PoseStamped of the
+platform centre in ``base``) and ``robot_markers``
+(visualization_msgs/MarkerArray of base, arms/sliders, rods and platform).
+
+Clock modes (parameter ``clock``):
+  wall  a steady timer at ``rate_hz`` steps the plant by one period with the
+        latest command held (zero-order hold); a period that ends with no new
+        command since the last state is a *missed cycle*.
+  sim   lock step: publishes ``/clock`` and the state at t_k, waits for one
+        command, integrates one period, publishes t_k+1, ... — deterministic
+        and as fast as the machine allows.  The other nodes run with
+        ``use_sim_time``.  If no command comes for ``resend_period_s`` (wall
+        time) the state is sent again (a late-joining controller).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from delta_core import load_robot
+from delta_core.dynamics.reduced import mixed_state
+from delta_core.errors import DeltaError
+from delta_core.kinematics import family, leg_rotations
+from delta_core.sim import Plant, PlantState, default_start, spec_disturbance
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Point, PoseStamped
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA, Float64MultiArray
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+
+from .. import diagnostics as dg
+from ..convert import seconds_to_ns, time_msg
+from ..launching import run_node
+from ..params import Param, ParameterSet, robot_param
+from ..qos import control_qos
+from ..validation import MessageError, Refusals, float_array
+
+FRAME = "base"
+
+
+def passive_joint_names(desc) -> tuple:
+    a = "psi" if desc.family == "rus" else "theta"
+    return tuple(f"{a}{i}" for i in (1, 2, 3)) + tuple(f"gamma{i}" for i in (1, 2, 3))
+
+
+@dataclass(frozen=True)
+class SimulatorConfig:
+    desc: object
+    plant: Plant
+    P0: tuple
+    period_ns: int
+    clock: str
+    duration_ns: int
+    marker_period_s: float
+    resend_period_s: float
+
+
+def build_config(v) -> SimulatorConfig:
+    desc = load_robot(v["robot"])
+    lim = v["torque_limit"]
+    lim = None if not lim else (lim[0] if len(lim) == 1 else tuple(lim))
+    if v["perturbed"]:
+        dist = spec_disturbance(desc) if v["disturbance"] == "spec" else None
+        plant = Plant(desc, model=int(v["model"]), scale=float(v["perturbation_scale"]), disturbance=dist,
+                      torque_limit=lim, substeps=int(v["substeps"]))
+    else:
+        plant = Plant(desc, model=int(v["model"]), torque_limit=lim, substeps=int(v["substeps"]))
+    P0 = v["initial_position"]
+    if not P0:
+        P0 = default_start(desc) or desc.home
+    plant.initial_state(P0)                       # refuses an unreachable start point
+    period_ns = seconds_to_ns(1.0 / v["rate_hz"])
+    if abs(period_ns * 1e-9 * v["rate_hz"] - 1.0) > 1e-9:
+        raise ValueError(f"rate_hz {v['rate_hz']} has no whole-nanosecond period")
+    mr = v["marker_rate_hz"]
+    return SimulatorConfig(desc, plant, tuple(float(x) for x in P0), period_ns, v["clock"],
+                           seconds_to_ns(v["duration_s"]), 1.0 / mr if mr > 0 else 0.0,
+                           float(v["resend_period_s"]))
+
+
+class SimulatorNode(Node):
+    NAME = "simulator"
+
+    def __init__(self, node_name: str = NAME, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.cfg: SimulatorConfig | None = None
+        self.refusals = Refusals(self)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timer = None
+        self.running = False
+        self.done = False
+        self.params = ParameterSet(self, [
+            robot_param(),
+            Param("rate_hz", 1000.0, "control rate: the plant advances 1/rate_hz per command (sim) "
+                  "or per timer tick (wall)", low=1.0, high=20000.0),
+            Param("clock", "wall", "wall: real-time timer; sim: lock step publishing /clock",
+                  choices=("wall", "sim")),
+            Param("model", 1, "plant model: 1 rigid rods (the thesis's plant), 2 point masses",
+                  low=1, high=2),
+            Param("perturbed", False, "perturbed plant: M, C, g scaled by perturbation_scale plus "
+                  "the disturbance"),
+            Param("perturbation_scale", 1.2, "factor on M, C, g when perturbed", low=0.1, high=10.0),
+            Param("disturbance", "spec", "additive disturbance when perturbed: spec (SPEC §6 sin/cos "
+                  "pattern) or none", choices=("spec", "none")),
+            Param("torque_limit", (), "actuator saturation, N·m or N: [] none, [one] or [j1, j2, j3]",
+                  low=1e-9, lengths=(0, 1, 3), kind="float[]"),
+            Param("substeps", 1, "RK4 steps per control period", low=1, high=1000),
+            Param("initial_position", (), "platform start point at rest [x, y, z] m; [] = the SPEC "
+                  "start point of the built robots, else home", lengths=(0, 3), kind="float[]"),
+            Param("duration_s", 0.0, "stop stepping after this much simulated time; 0 = run on",
+                  low=0.0),
+            Param("marker_rate_hz", 20.0, "MarkerArray rate in wall time; 0 = off", low=0.0, high=1000.0),
+            Param("resend_period_s", 0.2, "sim clock: re-send the state after this wall time "
+                  "without a command", low=0.001, high=60.0),
+            Param("autostart", True, "start at construction (false: call ~/start)"),
+        ], build_config, self._apply)
+        names = self.cfg.desc.joint_names
+        self._names = list(names) + list(passive_joint_names(self.cfg.desc))
+        self.state_pub = self.create_publisher(JointState, "joint_states", control_qos())
+        self.pose_pub = self.create_publisher(PoseStamped, "platform_pose", control_qos())
+        self.marker_pub = self.create_publisher(MarkerArray, "robot_markers", 10)
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", control_qos())
+        self.diag_pub = self.create_publisher(DiagnosticArray, dg.TOPIC, 10)
+        self.create_subscription(Float64MultiArray, "effort_commands", self._on_command, control_qos())
+        self.create_service(Trigger, "~/start", self._on_start)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
+        self._resend_timer = None
+        self._reset()
+        if self.params["autostart"]:
+            self.start()
+
+    # -- configuration / lifecycle -------------------------------------------------
+    def _apply(self, cfg: SimulatorConfig) -> None:
+        old = self.cfg
+        self.cfg = cfg
+        if old is not None and (old.desc != cfg.desc or old.clock != cfg.clock
+                                or old.period_ns != cfg.period_ns):
+            # a different robot or clock: start over from the initial state
+            was = self.running
+            self.stop()
+            self._reset()
+            if was:
+                self.start()
+
+    def _reset(self) -> None:
+        self.state = self.cfg.plant.initial_state(self.cfg.P0)
+        self.k = 0
+        self.tau = np.zeros(3)
+        self.waiting = False
+        self.done = False
+        self.cycles = 0
+        self.missed = 0
+        self.commands = 0
+        self.latencies_s = []          # wall time from a state's publication to its command
+        self.tick_lateness_s = []      # wall mode: how late each tick fired
+        self._pub_wall = None
+        self._got_command = False
+        self._last_marker = -1e9
+        self.last_error = ""
+
+    def start(self) -> None:
+        if self.running:
+            return
+        self.running = True
+        self._t_start = time.perf_counter()
+        if self.cfg.clock == "wall":
+            self._wall_origin_ns = self.get_clock().now().nanoseconds
+            self._timer = self.create_timer(self.cfg.period_ns * 1e-9, self._on_tick, clock=self._steady)
+            self._publish()
+        else:
+            self._resend_timer = self.create_timer(self.cfg.resend_period_s, self._on_resend,
+                                                   clock=self._steady)
+            self._publish()
+
+    def stop(self) -> None:
+        for t in (self._timer, self._resend_timer):
+            if t is not None:
+                self.destroy_timer(t)
+        self._timer = self._resend_timer = None
+        self.running = False
+
+    def _on_start(self, request, response):
+        self.start()
+        response.success, response.message = True, f"running ({self.cfg.clock} clock)"
+        return response
+
+    def _on_reset(self, request, response):
+        was = self.running
+        self.stop()
+        self._reset()
+        if was:
+            self.start()
+        response.success, response.message = True, "back at the initial state, t = 0"
+        return response
+
+    # -- time ---------------------------------------------------------------------------
+    @property
+    def t_ns(self) -> int:
+        if self.cfg.clock == "sim":
+            return self.k * self.cfg.period_ns
+        return self._wall_origin_ns + self.k * self.cfg.period_ns
+
+    @property
+    def sim_time_s(self) -> float:
+        return self.k * self.cfg.period_ns * 1e-9
+
+    def _step(self) -> bool:
+        """Integrate one period with the held torque; False (and stop) on a core error."""
+        dt = self.cfg.period_ns * 1e-9
+        # the state's time is k·dt, as in the core's closed loop (the disturbance reads it)
+        st = PlantState(self.k * dt, self.state.q, self.state.dq)
+        try:
+            self.state = self.cfg.plant.step(st, self.tau, dt)
+        except DeltaError as exc:
+            self.last_error = str(exc)
+            self.get_logger().error(f"plant stopped at t = {self.sim_time_s:.6f} s: {exc}")
+            self.stop()
+            self.done = True
+            return False
+        self.k += 1
+        self.cycles += 1
+        return True
+
+    # -- commands ---------------------------------------------------------------------
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        try:
+            tau = float_array(msg.data, 3, "data")
+        except MessageError as exc:
+            self.refusals.refuse("effort_commands", exc)
+            return
+        now = time.perf_counter()
+        if self._pub_wall is not None and not self._got_command:
+            self.latencies_s.append(now - self._pub_wall)
+        self.commands += 1
+        self.tau = tau
+        if self.cfg.clock == "wall":
+            self._got_command = True
+            return
+        if self.done:
+            return                      # the answer to the final state: nothing to step
+        if not (self.running and self.waiting):
+            self.refusals.refuse("effort_commands", MessageError(
+                "data", "no state is waiting for a command (a duplicate?)", "order"))
+            return
+        self._got_command = True
+        self.waiting = False
+        if self._step():
+            self._publish()
+
+    def _on_resend(self) -> None:
+        if self.running and self.waiting and not self.done and self._pub_wall is not None \
+                and time.perf_counter() - self._pub_wall >= self.cfg.resend_period_s:
+            self._publish(resend=True)
+
+    def _on_tick(self) -> None:
+        # lateness against the ideal schedule of the steady timer
+        now = time.perf_counter()
+        ideal = self._t_start + (self.k + 1) * self.cfg.period_ns * 1e-9
+        self.tick_lateness_s.append(now - ideal)
+        if self.done:
+            return
+        if not self._got_command:
+            self.missed += 1
+        if self._step():
+            self._publish()
+
+    # -- output ---------------------------------------------------------------------------
+    def _publish(self, resend: bool = False) -> None:
+        cfg = self.cfg
+        if cfg.duration_ns and self.k * cfg.period_ns >= cfg.duration_ns:
+            self.done = True
+        q, dq = self.state.q, self.state.dq
+        ms = mixed_state(cfg.desc, 1, q[None], dq[None])
+        s, ds = ms.s[0], ms.ds[0]
+        stamp = time_msg(self.t_ns)
+        if cfg.clock == "sim":
+            self.clock_pub.publish(ClockMsg(clock=stamp))
+        js = JointState(name=self._names, position=s[:9].tolist(), velocity=ds[:9].tolist(),
+                        effort=self.tau.tolist() + [0.0] * 6)
+        js.header.stamp = stamp
+        pose = PoseStamped()
+        pose.header.stamp = stamp
+        pose.header.frame_id = FRAME
+        pose.pose.position = Point(x=float(s[9]), y=float(s[10]), z=float(s[11]))
+        pose.pose.orientation.w = 1.0
+        self.pose_pub.publish(pose)
+        if cfg.clock == "sim" and not self.done:
+            self.waiting = True
+        self._got_command = False
+        self._pub_wall = time.perf_counter()
+        self.state_pub.publish(js)
+        if cfg.marker_period_s and self._pub_wall - self._last_marker >= cfg.marker_period_s:
+            self._last_marker = self._pub_wall
+            self.marker_pub.publish(self.markers(q, s[9:12], stamp))
+
+    def markers(self, q, P, stamp) -> MarkerArray:
+        """Base, arms (or sliders), rods and platform as line lists and spheres."""
+        desc = self.cfg.desc
+        Rz = leg_rotations(desc)
+        B, _, _ = family(desc).elbow(desc, np.atleast_2d(q))
+        A = np.einsum("lij,j->li", Rz, [desc.R, 0.0, 0.0])
+        Bb = np.einsum("lij,lj->li", Rz, B[0])
+        D = P + np.einsum("lij,j->li", Rz, [desc.r, 0.0, 0.0])
+
+        def mk(i, kind, pts, rgba, scale):
+            m = Marker(type=kind, action=Marker.ADD, id=i, ns="delta")
+            m.header.stamp = stamp
+            m.header.frame_id = FRAME
+            m.pose.orientation.w = 1.0
+            m.scale.x = m.scale.y = m.scale.z = scale
+            m.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=1.0)
+            m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in pts]
+            return m
+
+        base = [p for i in range(3) for p in (A[i], A[(i + 1) % 3])]
+        arms = [p for i in range(3) for p in (A[i], Bb[i])]
+        rods = [p for i in range(3) for p in (Bb[i], D[i])]
+        plat = [p for i in range(3) for p in (D[i], D[(i + 1) % 3])]
+        return MarkerArray(markers=[
+            mk(0, Marker.LINE_LIST, base, (0.5, 0.5, 0.5), 0.01),
+            mk(1, Marker.LINE_LIST, arms, (0.9, 0.4, 0.1), 0.012),
+            mk(2, Marker.LINE_LIST, rods, (0.2, 0.5, 0.9), 0.008),
+            mk(3, Marker.LINE_LIST, plat, (0.2, 0.8, 0.3), 0.01),
+            mk(4, Marker.SPHERE_LIST, [*A, *Bb, *D], (0.1, 0.1, 0.1), 0.02),
+        ])
+
+    def _publish_diagnostics(self) -> None:
+        level = dg.ERROR if self.last_error else dg.OK
+        lat = np.asarray(self.latencies_s[-5000:])
+        self.diag_pub.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
+            self.get_fully_qualified_name(), level, self.last_error or
+            ("done" if self.done else ("running" if self.running else "stopped")),
+            clock=self.cfg.clock, sim_time_s=f"{self.sim_time_s:.6f}", cycles=self.cycles,
+            missed_cycles=self.missed, refused=self.refusals.total,
+            latency_p50_ms=f"{np.percentile(lat, 50) * 1e3:.3f}" if lat.size else "",
+            latency_p99_ms=f"{np.percentile(lat, 99) * 1e3:.3f}" if lat.size else "")))
+
+
+def main(args=None) -> int:
+    return run_node(SimulatorNode, args)
