@@ -40,6 +40,11 @@ def _vec3(name: str, v) -> np.ndarray:
     return a
 
 
+def _tup3(name: str, v) -> tuple:
+    """A validated 3-vector as a tuple of Python floats (readable reprs, hashable)."""
+    return tuple(float(x) for x in _vec3(name, v))
+
+
 def _number(name: str, v) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) \
             or not math.isfinite(v):
@@ -99,12 +104,12 @@ class Ellipse:
     normal: tuple = (0.0, 0.0, 1.0)
 
     def __post_init__(self):
-        object.__setattr__(self, "center", tuple(_vec3("center", self.center)))
+        object.__setattr__(self, "center", _tup3("center", self.center))
         object.__setattr__(self, "a", _positive("a", self.a))
         object.__setattr__(self, "b", _positive("b", self.b))
         object.__setattr__(self, "period", _positive("period", self.period))
         object.__setattr__(self, "phase", _number("phase", self.phase))
-        object.__setattr__(self, "normal", tuple(plane_basis(self.normal)[2]))
+        object.__setattr__(self, "normal", tuple(float(x) for x in plane_basis(self.normal)[2]))
 
     @property
     def duration(self):
@@ -128,11 +133,11 @@ class Circle:
     normal: tuple = (0.0, 0.0, 1.0)
 
     def __post_init__(self):
-        object.__setattr__(self, "center", tuple(_vec3("center", self.center)))
+        object.__setattr__(self, "center", _tup3("center", self.center))
         object.__setattr__(self, "radius", _positive("radius", self.radius))
         object.__setattr__(self, "period", _positive("period", self.period))
         object.__setattr__(self, "phase", _number("phase", self.phase))
-        object.__setattr__(self, "normal", tuple(plane_basis(self.normal)[2]))
+        object.__setattr__(self, "normal", tuple(float(x) for x in plane_basis(self.normal)[2]))
 
     @property
     def duration(self):
@@ -162,12 +167,12 @@ class Helix:
     normal: tuple = (0.0, 0.0, 1.0)
 
     def __post_init__(self):
-        object.__setattr__(self, "center", tuple(_vec3("center", self.center)))
+        object.__setattr__(self, "center", _tup3("center", self.center))
         object.__setattr__(self, "radius", _positive("radius", self.radius))
         object.__setattr__(self, "period", _positive("period", self.period))
         object.__setattr__(self, "pitch_m", _number("pitch_m", self.pitch_m))
         object.__setattr__(self, "phase", _number("phase", self.phase))
-        object.__setattr__(self, "normal", tuple(plane_basis(self.normal)[2]))
+        object.__setattr__(self, "normal", tuple(float(x) for x in plane_basis(self.normal)[2]))
 
     @property
     def duration(self):
@@ -198,7 +203,7 @@ class Harmonic:
     period: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "offset", tuple(_vec3("offset", self.offset)))
+        object.__setattr__(self, "offset", _tup3("offset", self.offset))
         clean = []
         for i, term in enumerate(self.terms):
             try:
@@ -246,8 +251,8 @@ class Line:
     duration: float
 
     def __post_init__(self):
-        object.__setattr__(self, "p0", tuple(_vec3("p0", self.p0)))
-        object.__setattr__(self, "p1", tuple(_vec3("p1", self.p1)))
+        object.__setattr__(self, "p0", _tup3("p0", self.p0))
+        object.__setattr__(self, "p1", _tup3("p1", self.p1))
         object.__setattr__(self, "duration", _positive("duration", self.duration))
 
     def evaluate(self, t):
@@ -276,8 +281,8 @@ class PointToPoint:
 
     def __post_init__(self):
         p0, p1 = _vec3("p0", self.p0), _vec3("p1", self.p1)
-        object.__setattr__(self, "p0", tuple(p0))
-        object.__setattr__(self, "p1", tuple(p1))
+        object.__setattr__(self, "p0", tuple(map(float, p0)))
+        object.__setattr__(self, "p1", tuple(map(float, p1)))
         object.__setattr__(self, "move", LimitedMove(float(np.linalg.norm(p1 - p0)),
                                                      self.v_max, self.a_max, self.profile))
         object.__setattr__(self, "v_max", self.move.v_max)
@@ -305,7 +310,7 @@ class Dwell:
     duration: float
 
     def __post_init__(self):
-        object.__setattr__(self, "point", tuple(_vec3("point", self.point)))
+        object.__setattr__(self, "point", _tup3("point", self.point))
         object.__setattr__(self, "duration", _nonnegative("duration", self.duration))
 
     def evaluate(self, t):

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from ..errors import InputError, KinematicsError
-from .paths import _out, _vec3, times
+from .paths import _out, _tup3, _vec3, times
 from .timing import LimitedMove, _nonnegative, _positive
 
 STANDARD_HEIGHT_M = 0.025
@@ -110,7 +110,7 @@ class PickAndPlace:
     moves: tuple = field(init=False, repr=False, compare=False, default=())
 
     def __post_init__(self):
-        object.__setattr__(self, "pick", tuple(_vec3("pick", self.pick)))
+        object.__setattr__(self, "pick", _tup3("pick", self.pick))
         h = _positive("height_m", self.height_m)
         w = _positive("width_m", self.width_m)
         d = _vec3("direction", self.direction)
@@ -130,7 +130,7 @@ class PickAndPlace:
         if blend > 0.0:  # without overlap every move already respects the limits
             k = max(1.0, _peak(moves, cycle, 1) / v, math.sqrt(_peak(moves, cycle, 2) / a)) * _MARGIN
             moves, cycle = _moves(h, w, u, v / k, a / (k * k), blend, dwell, self.profile)
-        for name, val in (("height_m", h), ("width_m", w), ("direction", tuple(u)), ("v_max", v),
+        for name, val in (("height_m", h), ("width_m", w), ("direction", tuple(map(float, u))), ("v_max", v),
                           ("a_max", a), ("blend", blend), ("dwell_s", dwell), ("cycles", int(self.cycles)),
                           ("time_scale", k), ("cycle_time", cycle), ("moves", moves)):
             object.__setattr__(self, name, val)
@@ -174,34 +174,35 @@ class PickAndPlace:
             if k in kw:
                 raise InputError(k, "is chosen by for_robot; build PickAndPlace directly to set it")
         home = np.asarray(desc.home, dtype=float)
-        d = _vec3("direction", kw.get("direction", (1.0, 0.0, 0.0)))
+        full = cls(pick=tuple(home), **kw)  # validates the keyword arguments before any search
+        u = np.array(full.direction)
 
         def make(k):
-            u = d / np.linalg.norm(d)
             return cls(pick=tuple(home - 0.5 * k * STANDARD_WIDTH_M * u), height_m=k * STANDARD_HEIGHT_M,
                        width_m=k * STANDARD_WIDTH_M, **kw)
 
-        def reachable(path):
-            P = path.evaluate(np.linspace(0.0, path.cycle_time, check_samples))[0]
+        def reachable(k):
+            # The uniform slow-down for the limits changes timing, not geometry, so the
+            # candidate's points come from the unscaled moves (no peak search per try).
+            moves, cycle = _moves(k * STANDARD_HEIGHT_M, k * STANDARD_WIDTH_M, u, full.v_max, full.a_max,
+                                  full.blend, full.dwell_s, full.profile)
+            pick = home - 0.5 * k * STANDARD_WIDTH_M * u
+            P = pick + _composite(moves, np.linspace(0.0, cycle, check_samples))[0]
             try:
                 check_pose(desc, P)
             except KinematicsError:
                 return False
             return True
 
-        full = make(1.0)
-        if reachable(full):
-            return full
+        if reachable(1.0):
+            return make(1.0)
         lo, hi = 0.0, 1.0
-        for _ in range(40):
+        for _ in range(30):
             mid = 0.5 * (lo + hi)
-            if reachable(make(mid)):
-                lo = mid
-            else:
-                hi = mid
+            lo, hi = (mid, hi) if reachable(mid) else (lo, mid)
         k = margin * lo
         for _ in range(60):  # reachability need not be monotone in k: back off until it holds
-            if k > 0 and reachable(make(k)):
+            if k > 0 and reachable(k):
                 return make(k)
             k *= margin if margin < 1.0 else 0.9
         raise KinematicsError("no pick-and-place cycle around the home pose is reachable", point=home)
