@@ -121,12 +121,6 @@ def test_model2_constraints_vanish_at_closed_form(robots, name):
 
 # ----------------------------------------------------------------------------- FK
 
-FK_BRANCH_BUG = ("FIXED (was a bug): forward_kinematics keeps the intersection below the sphere centres, but "
-                 "inverse_kinematics/check_pose also accept the other assembly mode (3rus-li-xu: "
-                 "q = (-0.0803, 0.9087, 1.7390) is the IK of both (0.0445, 0.0385, -0.0077) and "
-                 "(0.1772, 0.0702, -0.1606)), so FK(IK(P)) != P on 10% of accepted points")
-
-
 @pytest.mark.parametrize("name", PRESETS)
 def test_fk_inverts_ik(robots, name):
     d = robots[name]
@@ -401,8 +395,6 @@ def test_ik_refuses_the_other_assembly_mode_li_xu():
     # ... so exactly one of them may be in the accepted workspace, the one FK returns
     with pytest.raises(KinematicsError):
         check_pose(d, upper)
-
-
 
 
 def test_joint_outside_limits(robots):
