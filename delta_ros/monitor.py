@@ -1,0 +1,134 @@
+"""The runner's observer node: records what the pipeline did and scores it.
+
+It listens to ``platform_trajectory`` (what was asked), ``platform_pose``
+(what the robot did), ``tracking_error`` (the controller's joint errors and
+commands) and ``joint_trajectory``; the platform error at a pose's stamp is
+|P − Pᵈ| with Pᵈ interpolated from the trajectory points (exact at points,
+quintic between them).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+from . import diagnostics as dg
+from .convert import parse_platform_trajectory
+from .interpolation import PiecewiseSpline
+from .qos import latched_qos
+from .validation import MessageError, stamp_ns
+
+
+def _deep() -> QoSProfile:
+    # the observer must not lose a sample when it lags behind for a moment
+    return QoSProfile(depth=5000, reliability=QoSReliabilityPolicy.RELIABLE)
+
+
+class Monitor(Node):
+    NAME = "delta_monitor"
+
+    def __init__(self, node_name: str = NAME, sim_clock: bool = False, **kwargs):
+        super().__init__(node_name, **kwargs)
+        # header.stamp 0 means "start on reception": t = 0 on a sim clock, now on a wall clock
+        self.sim_clock = sim_clock
+        self.windows = []            # [(start_ns, TimedPoints)]
+        self.pose_t = []             # stamps, int ns (wall stamps exceed float precision)
+        self.pose_P = []             # (x, y, z)
+        self.pose_wall = []          # receipt time of each pose (perf_counter)
+        self.error_t = []            # stamps of tracking_error, int ns
+        self.error_v = []            # (e1, e2, e3, tau1, tau2, tau3)
+        self.joint_trajectories = []
+        self.bridge_states = []      # (t_ns, q1, q2, q3) from the stepper bridge
+        self.diagnostics = {}        # latest DiagnosticStatus per name
+        self.create_subscription(MultiDOFJointTrajectory, "platform_trajectory", self._on_traj, latched_qos())
+        self.create_subscription(JointTrajectory, "joint_trajectory", self.joint_trajectories.append,
+                                 latched_qos())
+        self.create_subscription(PoseStamped, "platform_pose", self._on_pose, _deep())
+        self.create_subscription(JointState, "tracking_error", self._on_error, _deep())
+        self.create_subscription(DiagnosticArray, dg.TOPIC, self._on_diag, _deep())
+
+    def _on_traj(self, msg) -> None:
+        try:
+            pts = parse_platform_trajectory(msg)
+        except MessageError as exc:
+            self.get_logger().warning(f"unusable platform trajectory: {exc}")
+            return
+        if pts.empty:
+            return
+        start = pts.start_ns or (0 if self.sim_clock else self.get_clock().now().nanoseconds)
+        self.windows.append((start, pts))
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        p = msg.pose.position
+        self.pose_t.append(stamp_ns(msg.header.stamp))
+        self.pose_P.append((p.x, p.y, p.z))
+        self.pose_wall.append(time.perf_counter())
+
+    def _on_error(self, msg: JointState) -> None:
+        self.error_t.append(stamp_ns(msg.header.stamp))
+        self.error_v.append((*msg.position[:3], *msg.effort[:3]))
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            self.diagnostics[st.name] = st
+
+    # -- results -------------------------------------------------------------------
+    @property
+    def origin_ns(self) -> int | None:
+        return self.windows[0][0] if self.windows else None
+
+    @property
+    def last_time_s(self) -> float:
+        if not self.pose_t or self.origin_ns is None:
+            return 0.0
+        return (self.pose_t[-1] - self.origin_ns) * 1e-9
+
+    def desired_at(self, t_ns: np.ndarray) -> np.ndarray:
+        """Pᵈ at absolute stamps t_ns from the trajectory windows (later windows win)."""
+        splines = [(s, PiecewiseSpline(p.t_ns, p.x, p.dx, p.ddx)) for s, p in self.windows]
+        starts = np.array([s for s, _ in splines], dtype=np.int64)
+        out = np.empty((len(t_ns), 3))
+        for i, t in enumerate(np.asarray(t_ns, dtype=np.int64).tolist()):
+            j = int(np.searchsorted(starts, t, side="right")) - 1
+            j = max(j, 0)
+            out[i] = splines[j][1].evaluate(t - int(starts[j]))[0]
+        return out
+
+    def platform_track(self):
+        """(t_s from the trajectory start, P (N, 3), Pᵈ (N, 3)), in stamp order, unique stamps."""
+        if not self.pose_t or not self.windows:
+            return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        t_ns = np.array(self.pose_t, dtype=np.int64)
+        order = np.argsort(t_ns, kind="stable")
+        t_ns = t_ns[order]
+        keep = np.concatenate(([True], np.diff(t_ns) > 0))     # a re-sent state counts once
+        t_ns = t_ns[keep]
+        P = np.array(self.pose_P, dtype=float)[order][keep]
+        return (t_ns - self.origin_ns) * 1e-9, P, self.desired_at(t_ns)
+
+    def summary(self, t_from_s: float = 1.0) -> dict:
+        t, P, Pd = self.platform_track()
+        sel = t >= t_from_s - 1e-12
+        out = {"max_platform_error": None, "rms_platform_error": None,
+               "max_joint_error": None, "rms_joint_error": None, "samples_scored": int(sel.sum())}
+        if sel.any():
+            e = np.linalg.norm(P[sel] - Pd[sel], axis=1)
+            out["max_platform_error"] = float(e.max())
+            out["rms_platform_error"] = float(np.sqrt(np.mean(e ** 2)))
+        if self.error_t and self.origin_ns is not None:
+            E = np.array(self.error_v, dtype=float)
+            te = (np.array(self.error_t, dtype=np.int64) - self.origin_ns) * 1e-9
+            m = te >= t_from_s - 1e-12
+            if m.any():
+                ej = np.abs(E[m, 0:3])
+                out["max_joint_error"] = float(ej.max())
+                out["rms_joint_error"] = float(np.sqrt(np.mean(ej ** 2)))
+            out["max_abs_command"] = float(np.abs(E[:, 3:6]).max())
+        return out

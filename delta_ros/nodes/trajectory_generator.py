@@ -1,0 +1,245 @@
+"""trajectory_generator: publishes the desired platform trajectory.
+
+``platform_trajectory`` (trajectory_msgs/MultiDOFJointTrajectory, one joint
+``platform``, frame ``base``): positions, velocities and accelerations of the
+platform centre sampled at ``sample_rate_hz`` from one of the core's paths
+(``path``: reference, circle, helix, line, point_to_point).  header.stamp
+is the start time (0 = "now" for the receiver); long runs are sent in
+windows of ``window_s`` that overlap by one point, each published
+``lead_s`` before the previous one ends.
+
+Goals on ``platform_goal`` (geometry_msgs/PointStamped) replace the current
+motion with a straight move from the current desired position (at rest)
+under ``max_velocity_m_s`` / ``max_acceleration_m_s2``.  Services ``~/start``
+(start the configured path now) and ``~/stop`` (publish the empty
+trajectory: receivers hold position) are std_srvs/Trigger.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from delta_core import load_robot
+from delta_core.errors import DeltaError, InputError, KinematicsError
+from delta_core.kinematics import check_pose
+from delta_core.trajectory.paths import Circle, Helix, Line, PointToPoint, default_duration
+from delta_core.trajectory.reference import reference, reference_period
+
+from rclpy.node import Node
+from geometry_msgs.msg import PointStamped
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from ..convert import platform_trajectory_msg, seconds_to_ns
+from ..launching import run_node
+from ..params import Param, ParameterSet, robot_param
+from ..qos import control_qos, latched_qos
+from ..validation import MessageError, Refusals, finite_vector
+
+PATHS = ("reference", "circle", "helix", "line", "point_to_point")
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    desc: object
+    path: object
+    duration_ns: int        # 0: stream forever (periodic paths)
+    period_ns: int          # sampling period
+    window_ns: int          # 0: one message
+    lead_ns: int
+    frame_id: str
+    v_max: float
+    a_max: float
+    autostart: bool
+
+
+def _point(v, name, default):
+    if not v:
+        if default is None:
+            raise InputError(name, "is required for this path (3 numbers)")
+        return tuple(float(x) for x in default)
+    return tuple(float(x) for x in v)
+
+
+def build_path(desc, v):
+    kind = v["path"]
+    period = v["period_s"] or None
+    center = _point(v["center"], "center", desc.home)
+    if kind == "reference":
+        return reference(desc, period)
+    if kind == "circle":
+        return Circle(center, v["radius_m"], period or reference_period(desc), v["phase_rad"])
+    if kind == "helix":
+        return Helix(center, v["radius_m"], period or reference_period(desc), v["pitch_m"], v["phase_rad"])
+    start = _point(v["start"], "start", desc.home)
+    end = _point(v["end"], "end", None)
+    if kind == "line":
+        return Line(start, end, v["move_time_s"])
+    return PointToPoint(start, end, v["max_velocity_m_s"], v["max_acceleration_m_s2"])
+
+
+def build_config(v) -> GeneratorConfig:
+    desc = load_robot(v["robot"])
+    path = build_path(desc, v)
+    P0, _, _ = path.evaluate(0.0)
+    check_pose(desc, P0)                    # a path that starts outside is refused now
+    duration = v["duration_s"]
+    if duration == 0.0:
+        duration = default_duration(path) or 0.0
+    rate = v["sample_rate_hz"]
+    period_ns = seconds_to_ns(1.0 / rate)
+    if abs(period_ns * 1e-9 * rate - 1.0) > 1e-9:
+        raise ValueError(f"sample_rate_hz {rate} has no whole-nanosecond period")
+    window_ns = seconds_to_ns(v["window_s"])
+    lead_ns = seconds_to_ns(v["lead_s"]) if v["lead_s"] else window_ns // 2
+    if window_ns and lead_ns >= window_ns:
+        raise ValueError(f"lead_s ({v['lead_s']}) must be shorter than window_s ({v['window_s']})")
+    if window_ns and window_ns < 2 * period_ns:
+        raise ValueError("window_s must hold at least two samples")
+    if duration == 0.0 and not window_ns:
+        raise ValueError("a path without duration or period needs duration_s > 0 or window_s > 0")
+    return GeneratorConfig(desc, path, seconds_to_ns(duration), period_ns, window_ns, lead_ns,
+                           v["frame_id"], v["max_velocity_m_s"], v["max_acceleration_m_s2"],
+                           v["autostart"])
+
+
+class TrajectoryGeneratorNode(Node):
+    NAME = "trajectory_generator"
+
+    def __init__(self, node_name: str = NAME, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.cfg: GeneratorConfig | None = None
+        self.refusals = Refusals(self)
+        self.params = ParameterSet(self, [
+            robot_param(),
+            Param("path", "reference", "path to follow", choices=PATHS),
+            Param("period_s", 0.0, "period of reference/circle/helix; 0 = the preset's reference "
+                  "period", low=0.0),
+            Param("center", (), "circle/helix centre [x, y, z] m; [] = the robot's home",
+                  lengths=(0, 3), kind="float[]"),
+            Param("radius_m", 0.05, "circle/helix radius", low=1e-6, high=10.0),
+            Param("pitch_m", 0.01, "helix rise per turn (negative descends)", low=-10.0, high=10.0),
+            Param("phase_rad", 0.0, "circle/helix start phase"),
+            Param("start", (), "line/point_to_point start [x, y, z] m; [] = home", lengths=(0, 3),
+                  kind="float[]"),
+            Param("end", (), "line/point_to_point end [x, y, z] m", lengths=(0, 3), kind="float[]"),
+            Param("move_time_s", 1.0, "duration of the line move", low=1e-3),
+            Param("max_velocity_m_s", 0.2, "speed limit of point_to_point moves and goals", low=1e-6),
+            Param("max_acceleration_m_s2", 2.0, "acceleration limit of point_to_point moves and goals",
+                  low=1e-6),
+            Param("duration_s", 0.0, "length of the published trajectory; 0 = the path's own "
+                  "duration or one period (with window_s > 0: 0 streams forever)", low=0.0),
+            Param("sample_rate_hz", 1000.0, "sampling rate of the published points", low=1.0,
+                  high=20000.0),
+            Param("window_s", 0.0, "send the trajectory in windows of this length; 0 = one message",
+                  low=0.0),
+            Param("lead_s", 0.0, "publish the next window this long before the current one ends; "
+                  "0 = half a window", low=0.0),
+            Param("frame_id", "base", "frame of the published trajectory"),
+            Param("autostart", True, "publish the path when the node starts"),
+        ], build_config, self._apply)
+        self.pub = self.create_publisher(MultiDOFJointTrajectory, "platform_trajectory", latched_qos())
+        self.create_subscription(PointStamped, "platform_goal", self._on_goal, control_qos())
+        self.create_service(Trigger, "~/start", self._on_start)
+        self.create_service(Trigger, "~/stop", self._on_stop)
+        self._active = None       # (path, t0_ns absolute, duration_ns, next sample index)
+        self.published = 0
+        self._timer = None
+        if self.cfg.autostart:
+            self.start()
+
+    def _apply(self, cfg: GeneratorConfig) -> None:
+        self.cfg = cfg          # takes effect at the next ~/start
+
+    # -- publishing ---------------------------------------------------------------
+    def start(self, path=None, duration_ns: int | None = None) -> None:
+        """Start ``path`` (default: the configured one) now."""
+        cfg = self.cfg
+        now = self.get_clock().now().nanoseconds
+        self._active = [path or cfg.path, now, cfg.duration_ns if duration_ns is None else duration_ns, 0]
+        self._publish_next()
+        if cfg.window_ns and self._timer is None:
+            self._timer = self.create_timer(max(cfg.period_ns, cfg.lead_ns // 4) * 1e-9, self._on_timer)
+
+    def _window(self):
+        path, t0, dur, k0 = self._active
+        cfg = self.cfg
+        n_total = dur // cfg.period_ns + 1 if dur else None
+        n = (cfg.window_ns // cfg.period_ns + 1) if cfg.window_ns else n_total
+        if n_total is not None:
+            n = min(n, n_total - k0)
+        return path, t0, k0, n, n_total
+
+    def _publish_next(self) -> None:
+        path, t0, k0, n, n_total = self._window()
+        if n <= 1 and k0 > 0:
+            return                                  # finished
+        cfg = self.cfg
+        k = k0 + np.arange(n)
+        t_s = k / (1e9 / cfg.period_ns)            # path time k / rate, as the core samples it
+        P, dP, ddP = path.evaluate(t_s)
+        start_ns = t0 + k0 * cfg.period_ns
+        self.pub.publish(platform_trajectory_msg(start_ns, (k - k0) * cfg.period_ns, P, dP, ddP,
+                                                 frame_id=cfg.frame_id))
+        self.published += 1
+        self._active[3] = k0 + n - 1                # windows share their boundary point
+        self._window_end_ns = start_ns + (n - 1) * cfg.period_ns
+
+    def _on_timer(self) -> None:
+        if self._active is None:
+            return
+        path, t0, k0, n, n_total = self._window()
+        if n_total is not None and k0 >= n_total - 1:
+            return
+        if self.get_clock().now().nanoseconds >= self._window_end_ns - self.cfg.lead_ns:
+            self._publish_next()
+
+    def current_position(self) -> np.ndarray:
+        """Desired position now (the active path), else home."""
+        if self._active is None:
+            return np.asarray(self.cfg.desc.home, float)
+        path, t0 = self._active[0], self._active[1]
+        t = (self.get_clock().now().nanoseconds - t0) * 1e-9
+        dur = self._active[2] * 1e-9
+        return np.asarray(path.evaluate(min(max(t, 0.0), dur) if dur else max(t, 0.0))[0], float)
+
+    # -- goals and services ----------------------------------------------------------
+    def _on_goal(self, msg: PointStamped) -> None:
+        try:
+            goal = finite_vector(msg.point, "point")
+            if msg.header.frame_id and msg.header.frame_id != self.cfg.frame_id:
+                raise MessageError("header.frame_id", f"is '{msg.header.frame_id}', expected "
+                                   f"'{self.cfg.frame_id}'", "content")
+            check_pose(self.cfg.desc, goal)
+            move = PointToPoint(tuple(self.current_position()), tuple(goal), self.cfg.v_max, self.cfg.a_max)
+            ts = np.linspace(0.0, move.duration, 65)
+            check_pose(self.cfg.desc, move.evaluate(ts)[0])
+        except (MessageError, KinematicsError, InputError) as exc:
+            self.refusals.refuse("platform_goal", exc, getattr(exc, "kind", type(exc).__name__))
+            return
+        self.get_logger().info(f"goal {goal.tolist()}: {move.duration:.3f} s move")
+        # whole sample periods, at least one (a goal at the current position holds it)
+        dur_ns = max(1, -(-seconds_to_ns(move.duration) // self.cfg.period_ns)) * self.cfg.period_ns
+        self.start(move, dur_ns)
+
+    def _on_start(self, request, response):
+        try:
+            self.start()
+        except DeltaError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.success, response.message = True, f"started {self.params['path']}"
+        return response
+
+    def _on_stop(self, request, response):
+        self._active = None
+        msg = MultiDOFJointTrajectory(joint_names=["platform"])
+        msg.header.frame_id = self.cfg.frame_id
+        self.pub.publish(msg)
+        response.success, response.message = True, "stopped (empty trajectory published)"
+        return response
+
+
+def main(args=None) -> int:
+    return run_node(TrajectoryGeneratorNode, args)
