@@ -158,7 +158,7 @@ def printed_C_2_32(p, s, ds, literal=False):
 
     Corrected: c_{1,4} "L1 L1" -> L1 L2; c_{4,1} "2γ̇1" -> γ̇1; c_{4,4} "m_21 L_b" -> m2 L2
     (and c_{6,6} m_23, c_{9,3} L_3, c_{9,6} m_23 L_b, which are printed for legs 2/3 only).
-    ``literal=True`` evaluates c_{1,4} and c_{4,1} as printed.
+    ``literal=True`` evaluates c_{1,4} ("L1 L1") and c_{4,1}, c_{5,2}, c_{6,3} ("2γ̇_i") as printed.
     """
     L1, L2, m2, Ix, Iy = p["L1"], p["L2"], p["m2"], p["I2x"], p["I2y"]
     C = np.zeros((12, 12))
@@ -167,7 +167,7 @@ def printed_C_2_32(p, s, ds, literal=False):
         th, ps, ga, dth, dps, dga = s[a], s[b], s[c], ds[a], ds[b], ds[c]
         S, Co = sin(th - ps), cos(th - ps)
         K = 0.25 * m2 * L1 * L2
-        K14 = 0.25 * m2 * L1 * (L1 if literal else L2)
+        K14 = 0.25 * m2 * L1 * (L1 if literal and i == 0 else L2)   # "L1 L1" is printed in c_{1,4} only
         C[a, a] = K * (dps * cos(ga) * S - dga * sin(ga) * Co)
         C[a, b] = K14 * ((2 * dps - dth) * cos(ga) * S - 2 * dga * sin(ga) * Co)
         C[a, c] = K * (2 * dga * cos(ga) * S - (2 * dps - dth) * sin(ga) * Co)
@@ -313,7 +313,7 @@ def test_3rus_m1_coriolis_2_32_and_Cs(rus):
 
 
 def test_3rus_m1_coriolis_typos_c14_c41():
-    """As printed, c_{1,4} ("L1 L1") and c_{4,1} ("2 γ̇1") are not the Kronecker C."""
+    """As printed, c_{1,4} ("L1 L1") and c_{4,1}, c_{5,2}, c_{6,3} ("2 γ̇_i") are not the Kronecker C."""
     d = load_robot("3rus")
     p = _par(d)
     s, ds = _random_s(d, 1, n=2)
@@ -324,7 +324,8 @@ def test_3rus_m1_coriolis_typos_c14_c41():
         rows, cols = np.nonzero(bad)
         # exactly the θ_i–ψ_i entries: (i, 3+i) and (3+i, i)
         assert {(int(a), int(b)) for a, b in zip(rows, cols)} <= {(i, 3 + i) for i in range(3)} | {(3 + i, i) for i in range(3)}
-        assert bad[0, 3] and bad[3, 0]
+        assert bad[0, 3] and not bad[1, 4] and not bad[2, 5]          # c_{1,4} only
+        assert bad[3, 0] and bad[4, 1] and bad[5, 2]                  # all three legs
 
 
 def test_thesis_kronecker_C_is_not_skew_compatible():
