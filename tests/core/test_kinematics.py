@@ -17,6 +17,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from delta_core import load_robot, preset_names
 from delta_core.dynamics import get_model, model1, model2, projection, projection_dot
@@ -130,6 +132,23 @@ def test_fk_inverts_ik(robots, name):
     np.testing.assert_allclose(P2, P, atol=1e-10, rtol=0)
     # and back: IK(FK(q)) = q
     np.testing.assert_allclose(inverse_kinematics(d, P2).q, q, atol=1e-9, rtol=0)
+
+
+_DESCS = {}
+
+
+@settings(max_examples=60, deadline=None)
+@given(name=st.sampled_from(PRESETS), u=st.tuples(*[st.floats(-1.0, 1.0)] * 3))
+def test_fk_ik_round_trip_property(name, u):
+    """Hypothesis: any accepted point of any preset comes back through IK then FK."""
+    d = _DESCS.setdefault(name, load_robot(name))
+    hx, hz = BOX[name]
+    P = np.array(d.home) + np.array(u) * np.array([hx, hx, hz])
+    try:
+        q = inverse_kinematics(d, P).q
+    except KinematicsError:
+        assume(False)
+    np.testing.assert_allclose(forward_kinematics(d, q), P, atol=1e-10, rtol=0)
 
 
 @pytest.mark.parametrize("name", PRESETS)
