@@ -251,16 +251,11 @@ def _make_path(desc, args):
         path = tr.PointToPoint(p0, np.asarray(_require(args, "p_to", kind), dtype=float),
                                _require(args, "vmax", kind), _require(args, "amax", kind))
     elif kind == "pick-and-place":
-        path = tr.PickAndPlace.for_robot(desc)
+        limits = {k: v for k, v in (("v_max", args.vmax), ("a_max", args.amax)) if v is not None}
+        path = tr.PickAndPlace.for_robot(desc, **limits)
     else:  # argparse's choices make this unreachable
         raise UsageError(f"unknown path {kind!r}")
-    natural = None
-    for attr in ("duration", "period"):
-        v = getattr(path, attr, None)
-        if isinstance(v, (int, float)) and math.isfinite(v) and v > 0:
-            natural = float(v)
-            break
-    return path, natural
+    return path, tr.default_duration(path)
 
 
 def cmd_trajectory(args) -> int:
@@ -452,8 +447,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="line/p2p start [m] (default: the robot's home)")
     sp.add_argument("--to", dest="p_to", nargs=3, type=_finite, metavar=("X", "Y", "Z"),
                     help="line/p2p end [m]")
-    sp.add_argument("--vmax", type=_positive, help="p2p speed limit [m/s]")
-    sp.add_argument("--amax", type=_positive, help="p2p acceleration limit [m/s²]")
+    sp.add_argument("--vmax", type=_positive, help="p2p / pick-and-place speed limit [m/s]")
+    sp.add_argument("--amax", type=_positive, help="p2p / pick-and-place acceleration limit [m/s²]")
     sp.add_argument("--period", type=_positive, help="period of a circle/helix/reference path [s]")
     sp.add_argument("--duration", type=_positive,
                     help="sampled time [s] (default: one period, or the path's own duration)")

@@ -44,10 +44,10 @@ class Scenario:
 def run_scenario(desc, period_s: float | None, rate_hz: float) -> Scenario:
     """Sample one period of the preset's reference path and run both models on it."""
     from .dynamics import inverse_dynamics
-    from .trajectory import reference, sample
+    from .trajectory import default_duration, reference, sample
 
     path = reference(desc, period=period_s)
-    T = float(period_s if period_s is not None else path.period)
+    T = float(period_s if period_s is not None else default_duration(path))
     # one period without repeating the first sample at t = T
     traj = sample(path, T, rate_hz)
     keep = traj.t < T - 0.5 / rate_hz

@@ -25,6 +25,9 @@ import numpy as np
 
 from .errors import InputError, check_finite
 
+# Legends sit beside the axes: they never hide a curve, and matplotlib's
+# loc="best" search costs ~0.5 s per figure on 10 000-sample curves.
+_OUTSIDE = dict(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8)
 # Line styles per overlaid result: model curves stay tellable apart in grey print.
 _STYLES = ("-", "--", ":", "-.")
 _JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
@@ -97,17 +100,17 @@ def torques_figure(results, t, desc=None, title: str | None = None):
     sym, unit, _, _ = _labels(desc)
     two = len(res) == 2
     rows = 4 if two else 3
-    fig = _figure(9.0, 2.1 * rows + 0.6)
+    fig = _figure(11.0, 2.1 * rows + 0.6)
     axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
     taus = {label: _series(f"tau of {label}", r.tau, tt.size) for label, r in res.items()}
     for k, (label, tau) in enumerate(taus.items()):
         for i in range(3):
             axes[i].plot(tt, tau[:, i], _STYLES[k % len(_STYLES)], lw=1.4,
-                         label=f"{label}: max|{sym}{i + 1}| = {np.abs(tau[:, i]).max():.4g} {unit}")
+                         label=f"{label}\nmax|{sym}{i + 1}| = {np.abs(tau[:, i]).max():.4g} {unit}")
     for i in range(3):
         axes[i].set_ylabel(f"{sym}{i + 1} [{unit}]")
         axes[i].grid(True, alpha=0.3)
-        axes[i].legend(loc="best", fontsize=8)
+        axes[i].legend(**_OUTSIDE)
     if two:
         (la, ta), (lb, tb) = taus.items()
         d = tb - ta
@@ -116,7 +119,7 @@ def torques_figure(results, t, desc=None, title: str | None = None):
         axes[3].set_ylabel(f"Δ{sym} [{unit}]")
         axes[3].set_title(f"difference: {lb} − {la}", fontsize=9)
         axes[3].grid(True, alpha=0.3)
-        axes[3].legend(loc="upper right", fontsize=8, ncol=3)
+        axes[3].legend(**_OUTSIDE)
     axes[-1].set_xlabel("t [s]")
     what = "actuator forces" if sym == "F" else "actuator torques"
     fig.suptitle(title or f"{_robot_name(desc)}{what} (inverse dynamics)")
@@ -138,7 +141,7 @@ def torque_comparison_figure(scenarios: Mapping, desc=None, title: str | None = 
     cols = len(scenarios)
     if cols == 0:
         raise InputError("scenarios", "nothing to plot (empty mapping)")
-    fig = _figure(max(4.6 * cols + 0.6, 7.0), 7.2)
+    fig = _figure(max(4.6 * cols + 0.6, 7.0), 7.6)
     # rows share y so that a slow and a fast scenario compare at a glance
     axes = fig.subplots(3, cols, squeeze=False, sharey="row")
     for c, (name, (t, res)) in enumerate(scenarios.items()):
@@ -147,14 +150,16 @@ def torque_comparison_figure(scenarios: Mapping, desc=None, title: str | None = 
             tau = _series(f"tau of {label} ({name})", r.tau, tt.size)
             for i in range(3):
                 axes[i, c].plot(tt, tau[:, i], _STYLES[k % len(_STYLES)], lw=1.4,
-                                label=f"{label} (max|{sym}| {np.abs(tau[:, i]).max():.3g} {unit})")
+                                label=f"{label} (max|{sym}| {np.abs(tau).max():.3g} {unit})" if i == 0 else None)
         axes[0, c].set_title(name)
         for i in range(3):
             axes[i, c].grid(True, alpha=0.3)
-            axes[i, c].legend(loc="best", fontsize=8)
             if c == 0:
                 axes[i, c].set_ylabel(f"{sym}{i + 1} [{unit}]")
         axes[2, c].set_xlabel("t [s]")
+        # one legend per column, under it: the models are the same in every row
+        axes[2, c].legend(*axes[0, c].get_legend_handles_labels(), loc="upper center",
+                          bbox_to_anchor=(0.5, -0.3), ncol=2, fontsize=8)
     fig.suptitle(title or f"{_robot_name(desc)}model comparison")
     return fig
 
@@ -168,7 +173,7 @@ def joints_figure(ik, t, desc=None, title: str | None = None):
     """Active joints q, q̇, q̈ (three rows, the three joints overlaid) of an IKResult."""
     tt = _times(t)
     _, _, jsym, junit = _labels(desc)
-    fig = _figure(9.0, 7.0)
+    fig = _figure(10.0, 7.0)
     axes = fig.subplots(3, 1, sharex=True)
     rows = ((ik.q, f"{jsym} [{junit}]"), (ik.dq, f"d{jsym}/dt [{junit}/s]"),
             (ik.ddq, f"d²{jsym}/dt² [{junit}/s²]"))
@@ -178,7 +183,7 @@ def joints_figure(ik, t, desc=None, title: str | None = None):
             ax.plot(tt, v[:, i], color=_JOINT_COLOURS[i], lw=1.4, label=f"{jsym}{i + 1}")
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=8, ncol=3)
+        ax.legend(**_OUTSIDE)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(title or f"{_robot_name(desc)}joint trajectories")
     return fig
@@ -224,7 +229,7 @@ def path_figure(P, desc=None, q=None, title: str | None = None):
     if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] == 0:
         raise InputError("path", f"must be a non-empty (N, 3) array of points, got shape {P.shape}")
     check_finite("path", P)
-    fig = _figure(13.0, 4.8)
+    fig = _figure(13.0, 5.2)
     gs = fig.add_gridspec(1, 3, width_ratios=(1.3, 1, 1))
     ax3 = fig.add_subplot(gs[0, 0], projection="3d")
     axt = fig.add_subplot(gs[0, 1])
@@ -246,7 +251,7 @@ def path_figure(P, desc=None, q=None, title: str | None = None):
                      label="arms" if (i == 0 and desc.family == "rus") else
                      ("slider rails" if i == 0 else None))
             ax3.plot(*np.stack((B[i], D[i])).T, color="tab:gray", lw=1.2, label="rods" if i == 0 else None)
-        pts = np.vstack((P, A, B, D))
+        pts = np.vstack((P, A, B, D, np.reshape(acts, (-1, 3))))
     else:
         pts = P
     # equal scale on the three axes, or circles look like ellipses
@@ -255,7 +260,7 @@ def path_figure(P, desc=None, q=None, title: str | None = None):
     ax3.set_xlim(c[0] - h, c[0] + h)
     ax3.set_ylim(c[1] - h, c[1] + h)
     ax3.set_zlim(c[2] - h, c[2] + h)
-    ax3.set_box_aspect((1, 1, 1))
+    ax3.set_box_aspect((1, 1, 1), zoom=0.85)  # room for the z label inside the axes
     from matplotlib.ticker import MaxNLocator
 
     for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
@@ -264,7 +269,8 @@ def path_figure(P, desc=None, q=None, title: str | None = None):
     ax3.set_ylabel("y [m]", labelpad=6)
     ax3.set_zlabel("z [m]", labelpad=8)
     ax3.tick_params(labelsize=7)
-    fig.legend(*ax3.get_legend_handles_labels(), loc="lower left", fontsize=7, ncol=2)
+    # under the figure: a legend inside the 3D box covers the axis labels
+    fig.legend(*ax3.get_legend_handles_labels(), loc="outside lower center", fontsize=8, ncol=7)
     ax3.set_title("3D view")
     for ax, (i, j), name in ((axt, (0, 1), "top view (x–y)"), (axs, (0, 2), "side view (x–z)")):
         ax.plot(P[:, i], P[:, j], color="tab:red", lw=1.6)
@@ -273,8 +279,7 @@ def path_figure(P, desc=None, q=None, title: str | None = None):
         ax.set_xlabel("xyz"[i] + " [m]")
         ax.set_ylabel("xyz"[j] + " [m]")
         ax.grid(True, alpha=0.3)
-        ax.set_title(name)
-        ax.legend(loc="best", fontsize=8)
+        ax.set_title(f"{name}, ● start")
     fig.suptitle(title or f"{_robot_name(desc)}platform path")
     return fig
 

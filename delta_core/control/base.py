@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..dynamics import compiled
 from ..dynamics.reduced import mixed_matrices
 from ..errors import InputError, SingularityError
 from ..kinematics import conditioning, forward_kinematics
@@ -75,6 +76,18 @@ class Controller:
 
     def model_terms(self, q, dq):
         """(M̄, C̄, ḡ) of the design model at the measured state; refuses singular states."""
+        if compiled.HAVE_NUMBA:
+            K = q.shape[0]
+            M, C, g = np.empty((K, 3, 3)), np.empty((K, 3, 3)), np.empty((K, 3))
+            for k in range(K):
+                M[k], C[k], g[k], _, s, _, ok, ca, cp = compiled.mixed_matrices_single(
+                    self.desc, self.design_model, q[k], dq[k])
+                if not (ok and ca <= self.desc.max_cond_active and cp <= self.desc.max_cond_passive):
+                    P = s[-3:] if ok else None
+                    raise SingularityError("measured configuration is singular or near-singular "
+                                           f"(conditioning {ca:.3g} active, {cp:.3g} passive); "
+                                           "no torque can be computed", k if K > 1 else None, P)
+            return M, C, g
         P = forward_kinematics(self.desc, q, check=False)
         act, pas = conditioning(self.desc, q, np.atleast_2d(P))
         if not (np.all(act <= self.desc.max_cond_active) and np.all(pas <= self.desc.max_cond_passive)

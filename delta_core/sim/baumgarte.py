@@ -38,7 +38,7 @@ from ..control import JointMeasurement, JointTarget
 from ..dynamics import energies, get_model, matrices
 from ..dynamics.reduced import mixed_state
 from ..errors import InputError, SingularityError, check_finite
-from ..kinematics import inverse_kinematics
+from ..kinematics import conditioning, inverse_kinematics
 from .closed_loop import SimulationResult, default_start, desired_joints
 from .plant import PlantState, spec_disturbance
 
@@ -88,6 +88,7 @@ class BaumgartePlant:
     method: str = "RK45"
     rtol: float = 1e-8
     atol: float = 1e-10
+    max_evaluations: int = 20000   # per step: beyond this the integration is not progressing
 
     def __post_init__(self):
         get_model(self.model)
@@ -95,6 +96,8 @@ class BaumgartePlant:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(name, f"must be a positive number, got {v!r}")
+        if not (isinstance(self.max_evaluations, int) and self.max_evaluations > 0):
+            raise InputError("max_evaluations", f"must be a positive integer, got {self.max_evaluations!r}")
         if self.method not in METHODS:
             raise InputError("method", f"must be one of {METHODS}, got {self.method!r}")
         if self.torque_limit is not None:
@@ -147,6 +150,25 @@ class BaumgartePlant:
         E = T + V
         return E[0] if np.ndim(state.s) == 1 else E
 
+    def check_configuration(self, state: BaumgarteState) -> None:
+        """Refuse states at or near a singular configuration (same thresholds as the Plant).
+
+        The Matlab has no such check: near Φ_z singular (a rod along its leg's
+        y axis, cos γ → 0) or a forward singularity, D⁻¹ blows up and ode45
+        crawls; here that is a SingularityError naming the time.
+        """
+        s = np.atleast_2d(state.s)
+        q, P = s[:, 0:3], s[:, -3:]
+        act, pas = conditioning(self.desc, q, P)
+        if self.model == 1:
+            with np.errstate(divide="ignore"):
+                pas = np.maximum(pas, 1.0 / np.abs(np.cos(s[:, 6:9])).min(axis=1))
+        if not (np.all(act <= self.desc.max_cond_active) and np.all(pas <= self.desc.max_cond_passive)):
+            leg = int(np.argmax(act.max(axis=0))) if np.any(act > self.desc.max_cond_active) else None
+            raise SingularityError(f"the literal plant is at or near a singular configuration at "
+                                   f"t = {state.t:.6g} s (conditioning: active {act.max():.3g}, "
+                                   f"passive {pas.max():.3g})", None, P[0], leg)
+
     # -- dynamics ---------------------------------------------------------------
     def acceleration(self, t: float, s, ds, tau) -> np.ndarray:
         """s̈ of xvdot at a batch of states (K, n), τ_a (K, 3)."""
@@ -197,8 +219,15 @@ class BaumgartePlant:
             raise InputError("dt", f"must be a positive time step, got {dt!r}")
         if not (np.all(np.isfinite(s)) and np.all(np.isfinite(ds))):
             raise InputError("state", "contains a non-finite value")
+        self.check_configuration(state)
+        count = [0]
 
         def rhs(tt, y):
+            count[0] += 1
+            if count[0] > self.max_evaluations:
+                raise SingularityError(f"the integration from t = {state.t:.6g} s needed more than "
+                                       f"{self.max_evaluations} evaluations for a {dt:.3g} s step "
+                                       "(too stiff for the method, or tolerances too tight)")
             yy = y.reshape(2, K, n)
             with np.errstate(all="ignore"):
                 dds = self.acceleration(tt, yy[0], yy[1], tau)

@@ -104,7 +104,7 @@ def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P
     q = np.tile(st0.q, (K, 1))
     state = PlantState(0.0, q, np.zeros_like(q))
     controller.reset()
-    Q, DQ, X, TAU, RF, RV, W = [], [], [], [], [], [], []
+    Q, DQ, S, DS, TAU, W = [], [], [], [], [], []
     wall0 = time.perf_counter()
     for k in range(n):
         tk = t[k]
@@ -113,10 +113,9 @@ def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P
         tau = np.broadcast_to(tau, state.q.shape)
         Q.append(state.q)
         DQ.append(state.dq)
-        X.append(plant.platform(state))
-        f, v = plant.constraint_residual(state)
-        RF.append(f)
-        RV.append(v)
+        s, ds = plant.observe(state)
+        S.append(s)
+        DS.append(ds)
         TAU.append(plant._saturate(tau))
         if "W" in controller._state:
             W.append(np.broadcast_to(controller._state["W"], (K, 3, 3)).copy())
@@ -125,8 +124,12 @@ def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P
         if progress is not None and (k % 100 == 0 or k + 1 == n):
             progress((k + 1) / n)
     wall = time.perf_counter() - wall0
+    S, DS = np.asarray(S), np.asarray(DS)                     # (T, K, n)
+    rf, rv = plant.residuals(S.reshape(-1, S.shape[-1]), DS.reshape(-1, S.shape[-1]))
+    RF, RV = rf.reshape(n, K).max(axis=1), rv.reshape(n, K).max(axis=1)
+    X = S[..., -3:]
     sq = lambda a: np.asarray(a)[:, 0] if K == 1 else np.asarray(a)  # noqa: E731
     rep = lambda a: a if K == 1 else np.repeat(a[:, None, :], K, axis=1)  # noqa: E731
     return SimulationResult(t, sq(Q), sq(DQ), rep(qd), rep(dqd), sq(X), rep(Pd), sq(TAU),
-                            np.asarray(RF), np.asarray(RV), sq(W) if W else None, wall,
+                            RF, RV, sq(W) if W else None, wall,
                             controller.name, controller.design_model)

@@ -17,9 +17,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
+import math
+
 import numpy as np
 
-from ..dynamics import energies, get_model
+from ..dynamics import compiled, energies, get_model
 from ..dynamics.reduced import mixed_state, mixed_terms
 from ..errors import InputError, SingularityError, check_finite
 from ..kinematics import check_pose, conditioning
@@ -28,10 +30,11 @@ from ..kinematics import check_pose, conditioning
 def spec_disturbance(desc) -> Callable[[float], np.ndarray]:
     """d(t) = [sin 20t, cos 20t, sin 20t, cos 20t, …] (12 entries; ×1/3 for the 3PUS) (§4.3)."""
     amp = 1.0 / 3.0 if desc.family == "pus" else 1.0
+    ms = amp * np.tile([1.0, 0.0], 6)
+    mc = amp * np.tile([0.0, 1.0], 6)
 
     def d(t: float) -> np.ndarray:
-        s, c = np.sin(20.0 * t), np.cos(20.0 * t)
-        return amp * np.tile([s, c], 6)
+        return math.sin(20.0 * t) * ms + math.cos(20.0 * t) * mc
 
     return d
 
@@ -64,6 +67,7 @@ class Plant:
     rtol: float = 1e-10
     atol: float = 1e-12
     damping: float = 0.0
+    use_compiled: bool = True   # the numba kernel; False forces the numpy reference route
     _n: int = field(init=False, repr=False, default=12)
 
     def __post_init__(self):
@@ -91,7 +95,13 @@ class Plant:
     def exact_and_perturbed(cls, desc, scale: float = 1.2, **kw) -> "Plant":
         """Two robots in lock-step: row 0 exact, row 1 perturbed (for side-by-side runs)."""
         d = spec_disturbance(desc)
-        return cls(desc, scale=(1.0, scale), disturbance=lambda t: np.stack((np.zeros(12), d(t))), **kw)
+        rows = np.zeros((2, 12))
+
+        def both(t):
+            rows[1] = d(t)
+            return rows
+
+        return cls(desc, scale=(1.0, scale), disturbance=both, **kw)
 
     # -- state helpers -------------------------------------------------------
     def initial_state(self, P0, t0: float = 0.0) -> PlantState:
@@ -104,6 +114,26 @@ class Plant:
         st = mixed_state(self.desc, self.model, np.atleast_2d(state.q), np.atleast_2d(state.dq))
         single = np.ndim(state.q) == 1
         return (st.s[0], st.ds[0]) if single else (st.s, st.ds)
+
+    def observe(self, state: PlantState):
+        """(s, ṡ) in the model layout, (K, n) each — the compiled kernel when available."""
+        q, dq = np.atleast_2d(state.q), np.atleast_2d(state.dq)
+        if not (compiled.HAVE_NUMBA and self.use_compiled):
+            st = mixed_state(self.desc, self.model, q, dq)
+            return st.s, st.ds
+        K = q.shape[0]
+        S, dS = np.empty((K, self._n)), np.empty((K, self._n))
+        for k in range(K):
+            out = compiled.mixed_matrices_single(self.desc, self.model, q[k], dq[k])
+            S[k], dS[k] = out[4], out[5]
+        return S, dS
+
+    def residuals(self, s, ds):
+        """Per-sample drift (max |f(s)|, max |Φ_s ṡ|) of states (N, n), batched."""
+        mod = get_model(self.model)
+        f = np.abs(mod.constraints(self.desc, s)).max(axis=-1)
+        v = np.abs(np.einsum("nij,nj->ni", mod.constraint_jacobian(self.desc, s), ds)).max(axis=-1)
+        return f, v
 
     def platform(self, state: PlantState) -> np.ndarray:
         st = mixed_state(self.desc, self.model, np.atleast_2d(state.q), np.atleast_2d(state.dq))
@@ -140,12 +170,7 @@ class Plant:
         scale = np.asarray(self.scale, dtype=float).reshape(-1, 1)   # one per robot, or shared
         rhs = tau - scale * h - self.damping * dq
         if self.disturbance is not None:
-            d = np.asarray(self.disturbance(t), dtype=float)
-            if d.shape[-1] != 12:
-                raise InputError("disturbance", f"must return 12 entries (model-1 layout), got {d.shape}")
-            if self.model == 2:
-                d = d[..., np.r_[0:3, 9:12]]
-            rhs = rhs - np.einsum("nki,nk->ni", st.R, np.broadcast_to(d, st.s.shape))
+            rhs = rhs - np.einsum("nki,nk->ni", st.R, self._disturbance_rows(t, st.s.shape[0]))
         return np.linalg.solve(scale[..., None] * M, rhs[..., None])[..., 0]
 
     def _saturate(self, tau):
@@ -162,16 +187,10 @@ class Plant:
         if not (dt > 0 and np.isfinite(dt)):
             raise InputError("dt", f"must be a positive time step, got {dt!r}")
         t = state.t
-        if self.method == "rk4":
-            h = dt / self.substeps
-            for _ in range(self.substeps):
-                k1q, k1v = dq, self.acceleration(t, q, dq, tau)
-                k2q, k2v = dq + 0.5 * h * k1v, self.acceleration(t + 0.5 * h, q + 0.5 * h * k1q, dq + 0.5 * h * k1v, tau)
-                k3q, k3v = dq + 0.5 * h * k2v, self.acceleration(t + 0.5 * h, q + 0.5 * h * k2q, dq + 0.5 * h * k2v, tau)
-                k4q, k4v = dq + h * k3v, self.acceleration(t + h, q + h * k3q, dq + h * k3v, tau)
-                q = q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
-                dq = dq + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
-                t = t + h
+        if self.method == "rk4" and compiled.HAVE_NUMBA and self.use_compiled and not self.damping:
+            q, dq, t = self._rk4_compiled(t, q, dq, tau, dt)
+        elif self.method == "rk4":
+            q, dq, t = self._rk4_numpy(t, q, dq, tau, dt)
         else:
             from scipy.integrate import solve_ivp
             K = q.shape[0]
@@ -189,6 +208,47 @@ class Plant:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
             raise SingularityError(f"the plant state became non-finite at t = {t:.6g} s")
         return PlantState(t, q[0] if single else q, dq[0] if single else dq)
+
+    def _disturbance_rows(self, t, K):
+        """d at time t in the model layout, one row per robot, (K, n)."""
+        if self.disturbance is None:
+            return np.zeros((K, self._n))
+        d = np.asarray(self.disturbance(t), dtype=float)
+        if d.shape[-1] != 12:
+            raise InputError("disturbance", f"must return 12 entries (model-1 layout), got {d.shape}")
+        if self.model == 2:
+            d = d[..., np.r_[0:3, 9:12]]
+        return np.broadcast_to(d, (K, self._n))
+
+    def _rk4_compiled(self, t, q, dq, tau, dt):
+        """RK4 in the compiled kernel, robot by robot (same scheme as the numpy route)."""
+        p = compiled.packed(self.desc)
+        K = q.shape[0]
+        scale = np.broadcast_to(np.asarray(self.scale, dtype=float), (K,))
+        h = dt / self.substeps
+        q, dq = q.copy(), dq.copy()
+        for _ in range(self.substeps):
+            d3 = np.stack([self._disturbance_rows(t + c * h, K) for c in (0.0, 0.5, 1.0)], axis=1)
+            for k in range(K):
+                q[k], dq[k] = compiled.rk4_step(p, self.model, q[k], dq[k], np.ascontiguousarray(tau[k]),
+                                                float(scale[k]), np.ascontiguousarray(d3[k]), h)
+            t = t + h
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+                raise SingularityError(f"the plant state became non-finite at t = {t:.6g} s "
+                                       "(it passed through a singular configuration)")
+        return q, dq, t
+
+    def _rk4_numpy(self, t, q, dq, tau, dt):
+        h = dt / self.substeps
+        for _ in range(self.substeps):
+            k1q, k1v = dq, self.acceleration(t, q, dq, tau)
+            k2q, k2v = dq + 0.5 * h * k1v, self.acceleration(t + 0.5 * h, q + 0.5 * h * k1q, dq + 0.5 * h * k1v, tau)
+            k3q, k3v = dq + 0.5 * h * k2v, self.acceleration(t + 0.5 * h, q + 0.5 * h * k2q, dq + 0.5 * h * k2v, tau)
+            k4q, k4v = dq + h * k3v, self.acceleration(t + h, q + h * k3q, dq + h * k3v, tau)
+            q = q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
+            dq = dq + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            t = t + h
+        return q, dq, t
 
     def check_configuration(self, state: PlantState) -> None:
         """Raise SingularityError if the state is too near a singular configuration."""
