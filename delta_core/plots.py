@@ -175,8 +175,8 @@ def joints_figure(ik, t, desc=None, title: str | None = None):
     _, _, jsym, junit = _labels(desc)
     fig = _figure(10.0, 7.0)
     axes = fig.subplots(3, 1, sharex=True)
-    rows = ((ik.q, f"{jsym} [{junit}]"), (ik.dq, f"d{jsym}/dt [{junit}/s]"),
-            (ik.ddq, f"d²{jsym}/dt² [{junit}/s²]"))
+    rows = ((ik.q, f"{jsym} [{junit}]"), (ik.dq, f"velocity [{junit}/s]"),
+            (ik.ddq, f"acceleration [{junit}/s²]"))
     for ax, (v, ylabel) in zip(axes, rows):
         v = _series("joint trajectory", v, tt.size)
         for i in range(3):

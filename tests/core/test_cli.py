@@ -181,8 +181,8 @@ def test_inverse_dynamics_csv_contract_precision_and_physics(fast_circle_csv, tm
     # physics from the file alone: over a whole period the energy returns, so
     # the actuators' net work ∫ τ·q̇ dt vanishes (trapezoid error ~ dt²)
     power = np.einsum("ni,ni->n", data[:, 13:16], data[:, 7:10])
-    work = np.trapz(power, data[:, 0])
-    assert abs(work) < 1e-4 * np.trapz(np.abs(power), data[:, 0])
+    work = np.trapezoid(power, data[:, 0])
+    assert abs(work) < 1e-4 * np.trapezoid(np.abs(power), data[:, 0])
     # the printed summary: max |τ_i| and dτ_i per joint, with units
     lines = p.stdout.splitlines()
     assert "N·m" in p.stdout and "model 1" in lines[0]
@@ -261,11 +261,13 @@ def test_every_path_kind_writes_a_reachable_trajectory(tmp_path, args):
     desc = load_robot("3rus")
     out = tmp_path / "p.csv"
     png = tmp_path / "p.png"
-    run("trajectory", "--robot", "3rus", *args, "--rate", 200, "--out", out, "--plot", png)
+    plot = ("--plot", png) if args[1] == "reference" else ()  # one PNG is enough to show --plot works
+    run("trajectory", "--robot", "3rus", *args, "--rate", 200, "--out", out, *plot)
     _, data = read_out(out)
     assert data.shape[0] >= 20 and np.all(np.diff(data[:, 0]) > 0)
     inverse_kinematics(desc, data[:, 1:4])  # raises if any sample were unreachable
-    assert png.read_bytes()[:4] == b"\x89PNG"
+    if plot:
+        assert png.read_bytes()[:4] == b"\x89PNG"
     if args[1] == "line":
         np.testing.assert_allclose(data[0, 1:4], [0, 0, -0.7], atol=1e-12)
         np.testing.assert_allclose(data[-1, 1:4], [0.1, 0.1, -0.8], atol=1e-9)

@@ -65,7 +65,7 @@ def test_pus_effort_is_a_force_in_newton(paths):
     assert [ax.get_ylabel() for ax in fig.axes] == ["F1 [N]", "F2 [N]", "F3 [N]"]
     assert "forces" in fig._suptitle.get_text()
     jf = plots.joints_figure(r.ik, t, desc=desc)
-    assert jf.axes[0].get_ylabel() == "d [m]" and jf.axes[2].get_ylabel() == "d²d/dt² [m/s²]"
+    assert jf.axes[0].get_ylabel() == "d [m]" and jf.axes[2].get_ylabel() == "acceleration [m/s²]"
 
 
 def test_joint_figure_shows_q_dq_ddq(fast_circle):
@@ -76,7 +76,7 @@ def test_joint_figure_shows_q_dq_ddq(fast_circle):
         ys = [y for _, y, _ in _lines(ax)]
         for i in range(3):
             np.testing.assert_array_equal(ys[i], v[:, i])
-    assert fig.axes[1].get_ylabel() == "dθ/dt [rad/s]"
+    assert fig.axes[1].get_ylabel() == "velocity [rad/s]"
 
 
 def test_comparison_figure_has_one_column_per_scenario_with_shared_rows(fast_circle, paths):
