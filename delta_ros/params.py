@@ -24,6 +24,9 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 
+from rclpy.parameter import Parameter as _RosParameter
+
+_TYPE = _RosParameter.Type
 _BIG = sys.float_info.max
 _INT_BIG = 2 ** 62
 
@@ -195,14 +198,20 @@ class ParameterSet:
         self._pending = None
         values = {}
         for p in params:
+            # an empty list would be typed BYTE_ARRAY by rclpy: declare the type instead
+            default = p.default
+            if p.kind.endswith("[]") and len(p.default) == 0:
+                default = _TYPE(p.ros_type)
             try:
-                node.declare_parameter(p.name, p.default, p.descriptor())
+                node.declare_parameter(p.name, default, p.descriptor())
             except InvalidParameterTypeException as exc:
                 hint = " (write it with a decimal point, e.g. 500.0)" if p.kind == "float" else ""
                 raise ParameterError(p.name, f"must be of type {p.kind}{hint}: {exc}") from None
             except (InvalidParameterValueException, ParameterException) as exc:
                 raise ParameterError(p.name, str(exc)) from None
-            values[p.name] = _plain(node.get_parameter(p.name).value)
+            value = node.get_parameter_or(p.name).value if isinstance(default, _TYPE) else \
+                node.get_parameter(p.name).value
+            values[p.name] = p.default if value is None else _plain(value)
             reason = p.check(values[p.name])
             if reason:
                 raise ParameterError(p.name, reason)

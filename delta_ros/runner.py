@@ -202,8 +202,18 @@ def _overrides(values: dict):
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
-def run(opts: RunOptions, context=None) -> dict:
-    """Run the pipeline; returns the summary dict (see the module docstring)."""
+@dataclass(frozen=True)
+class RunResult:
+    """The summary and the recorded platform track (t from the trajectory start, P, Pᵈ)."""
+
+    summary: dict
+    t: object
+    P: object
+    Pd: object
+
+
+def run(opts: RunOptions, context=None) -> RunResult:
+    """Run the pipeline; returns the summary (see the module docstring) and the track."""
     from .dds import ensure_loopback
     ensure_loopback()
     import rclpy
@@ -316,10 +326,11 @@ def run(opts: RunOptions, context=None) -> dict:
                 pass
         status.done()
         out = _summarise(opts, monitor, sim, bridge, wall)
+        t, P, Pd = monitor.platform_track()
         if opts.plot:
             from .plots import plot_run
-            plot_run(monitor, opts, opts.plot)
-        return out
+            plot_run(monitor, out, opts.plot)
+        return RunResult(out, t, P, Pd)
     finally:
         if recorder is not None:
             recorder.close()
@@ -452,7 +463,7 @@ def parse_args(argv) -> tuple:
 def main(argv=None) -> int:
     try:
         opts, as_json = parse_args(sys.argv[1:] if argv is None else argv)
-        summary = run(opts)
+        summary = run(opts).summary
     except DeltaError as exc:
         print(f"delta-ros run: {exc}", file=sys.stderr)
         return 2

@@ -161,6 +161,9 @@ class ControllerNode(Node):
         return None
 
     def _now_ns(self) -> int:
+        """The control clock: the newest state's stamp (waiting or answered), else the node clock."""
+        if self._pending is not None:
+            return self._pending[0]
         return self._last_ns if self._last_ns is not None else self.get_clock().now().nanoseconds
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:

@@ -83,7 +83,7 @@ def build_config(v) -> SimulatorConfig:
         P0 = default_start(desc) or desc.home
     plant.initial_state(P0)                       # refuses an unreachable start point
     period_ns = seconds_to_ns(1.0 / v["rate_hz"])
-    if abs(period_ns * 1e-9 * v["rate_hz"] - 1.0) > 1e-9:
+    if abs(period_ns * v["rate_hz"] - 1e9) > 1e-3:
         raise ValueError(f"rate_hz {v['rate_hz']} has no whole-nanosecond period")
     mr = v["marker_rate_hz"]
     return SimulatorConfig(desc, plant, tuple(float(x) for x in P0), period_ns, v["clock"],

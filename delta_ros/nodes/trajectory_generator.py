@@ -89,7 +89,7 @@ def build_config(v) -> GeneratorConfig:
         duration = default_duration(path) or 0.0
     rate = v["sample_rate_hz"]
     period_ns = seconds_to_ns(1.0 / rate)
-    if abs(period_ns * 1e-9 * rate - 1.0) > 1e-9:
+    if abs(period_ns * rate - 1e9) > 1e-3:
         raise ValueError(f"sample_rate_hz {rate} has no whole-nanosecond period")
     window_ns = seconds_to_ns(v["window_s"])
     lead_ns = seconds_to_ns(v["lead_s"]) if v["lead_s"] else window_ns // 2
