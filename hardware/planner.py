@@ -1,0 +1,265 @@
+"""Plan a joint trajectory into board segments, refusing what the axes cannot do.
+
+``plan(traj, config, ...)`` checks, in this order, and raises a typed
+refusal naming the first offending sample, its time, the joint and the
+margin — before anything is sent:
+
+1. the start: round(x(t0)) must equal the board's current step position;
+2. joint limits (robot description) and step limits (axis config), on the
+   exact extremes of the interpolant;
+3. step rate and acceleration in steps/s, steps/s² (dense grid, ≤ 1 ms);
+4. torque / force by the core's inverse dynamics, model 1 (when a robot
+   description is given);
+5. the exact ideal step spacing against the pulse limit.
+
+With ``time_scale=True`` failures of 3–5 are fixed by slowing the whole
+trajectory down uniformly by the smallest factor that fits (a
+``TimeScaledWarning`` says by how much); joint limits are never "fixed".
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import protocol
+from .axis import BoardConfig
+from .errors import (AccelerationError, JointLimitError, StartMismatchError, StepRateError,
+                     TorqueLimitError)
+from .feasibility import check_torques
+from .joint_trajectory import JointTrajectory
+from .stepping import IdealSteps, SpacingError, compress_axis, ideal_steps
+
+
+class TimeScaledWarning(UserWarning):
+    """The trajectory was slowed down to fit the limits (time_scale=True)."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Segments for the three axes, with the exact step ticks they produce.
+
+    Ticks are relative to the tick of trajectory time t0 (the first sample);
+    the move starts ``start_anchor`` (= -ceil(early bound)) ticks before it.
+    """
+
+    trajectory: JointTrajectory
+    time_scale: float
+    clock_hz: int
+    max_early_s: float
+    ideal: tuple
+    axes: tuple
+    start_positions: tuple
+    end_positions: tuple
+
+    @property
+    def start_anchor(self) -> int:
+        return self.axes[0].start_anchor
+
+    @property
+    def duration_s(self) -> float:
+        return self.trajectory.duration
+
+    @property
+    def steps_commanded(self) -> tuple:
+        """Pulses per axis (both directions counted)."""
+        return tuple(int(a.counts.sum()) for a in self.axes)
+
+    @property
+    def net_steps(self) -> tuple:
+        return tuple(int(e - s) for s, e in zip(self.start_positions, self.end_positions))
+
+    @property
+    def n_segments(self) -> tuple:
+        return tuple(a.n_segments for a in self.axes)
+
+    def step_time_errors_s(self, axis: int) -> np.ndarray:
+        """Executed minus ideal step time (s) of every step of an axis (<= 0: early)."""
+        a = self.axes[axis]
+        return (a.exec_ticks - a.ideal_ticks) / self.clock_hz
+
+    @property
+    def max_early_us(self) -> float:
+        e = [self.step_time_errors_s(i) for i in range(3) if self.axes[i].exec_ticks.size]
+        return float(-np.min(np.concatenate(e)) * 1e6) if e else 0.0
+
+    @property
+    def max_late_us(self) -> float:
+        e = [self.step_time_errors_s(i) for i in range(3) if self.axes[i].exec_ticks.size]
+        return float(np.max(np.concatenate(e)) * 1e6) if e else 0.0
+
+    @property
+    def rms_error_us(self) -> float:
+        e = [self.step_time_errors_s(i) for i in range(3) if self.axes[i].exec_ticks.size]
+        return float(np.sqrt(np.mean(np.concatenate(e) ** 2)) * 1e6) if e else 0.0
+
+    @property
+    def peak_step_rate_hz(self) -> tuple:
+        """Peak executed step rate per axis: 1 / the shortest spacing between two steps."""
+        out = []
+        for a in self.axes:
+            d = np.diff(a.exec_ticks)
+            out.append(float(self.clock_hz / d.min()) if d.size and d.min() > 0 else 0.0)
+        return tuple(out)
+
+    def stream_items(self) -> list:
+        """(anchor tick, axis, segment item) for every segment, in the order the board needs them."""
+        rows = []
+        for ax, a in enumerate(self.axes):
+            rows += [(int(t), ax, it) for t, it in zip(a.anchors.tolist(), a.items())]
+        rows.sort(key=lambda r: (r[0], r[1]))
+        return rows
+
+    def payload_bytes(self) -> int:
+        """Bytes of every queue_steps item (no framing)."""
+        n = 0
+        for a in self.axes:
+            if a.n_segments:
+                n += len(protocol.encode("queue_steps", items=a.items())[1])
+        return n
+
+
+def _nearest_sample(traj, t):
+    return int(np.clip(np.searchsorted(traj.t, t, side="right") - 1, 0, traj.t.size - 1))
+
+
+def _limits(traj, config, ideal, desc):
+    unit = config.unit
+    for j, (ax, ist) in enumerate(zip(config.axes, ideal)):
+        spu = ax.steps_per_unit
+        lo_q, hi_q = (desc.joint_limits if desc is not None else (-math.inf, math.inf))
+        lo = max(lo_q, ax.min_steps / spu)
+        hi = min(hi_q, ax.max_steps / spu)
+        for x, t in ((ist.x_min, ist.t_min), (ist.x_max, ist.t_max)):
+            q = x / spu
+            if q < lo - 1e-12 or q > hi + 1e-12:
+                lim = lo if q < lo else hi
+                raise JointLimitError("joint outside its limits", sample=_nearest_sample(traj, t), t=t,
+                                      joint=j, value=q, limit=lim, unit=unit)
+
+
+def _rates(traj, config, grid):
+    """Needed time scale for step rate and acceleration; raises when not scaling."""
+    t, q, dq, ddq = grid
+    spu = config.steps_per_unit
+    rate = np.abs(dq) * spu
+    acc = np.abs(ddq) * spu
+    rmax = np.array([a.max_step_rate_hz for a in config.axes])
+    amax = np.array([a.max_accel_steps_s2 for a in config.axes])
+    k_rate = float(np.max(rate / rmax))
+    k_acc = math.sqrt(float(np.max(acc / amax)))
+    errs = []
+    if k_rate > 1:
+        n, j = map(int, np.argwhere(rate > rmax)[0])
+        errs.append(StepRateError("step rate above the axis limit", sample=_nearest_sample(traj, t[n]),
+                                  t=float(t[n]), joint=j, value=float(rate[n, j]), limit=float(rmax[j]),
+                                  unit="steps/s", scale=max(k_rate, k_acc)))
+    if k_acc > 1:
+        n, j = map(int, np.argwhere(acc > amax)[0])
+        errs.append(AccelerationError("acceleration above the axis limit", sample=_nearest_sample(traj, t[n]),
+                                      t=float(t[n]), joint=j, value=float(acc[n, j]), limit=float(amax[j]),
+                                      unit="steps/s²", scale=max(k_rate, k_acc)))
+    return max(1.0, k_rate, k_acc), errs
+
+
+def _check_dynamic(traj, config, desc):
+    """(needed scale, first error or None) of rate, acceleration and torque."""
+    grid = traj.dense()
+    k, errs = _rates(traj, config, grid)
+    if desc is not None:
+        t, q, dq, ddq = grid
+        unit = config.axes[0].effort_unit
+        try:
+            _, _, k_tau = check_torques(desc, config.torque_limits, t, q, dq, ddq, unit=unit,
+                                        sample_index=lambda n: _nearest_sample(traj, t[n]))
+        except TorqueLimitError as exc:
+            errs.append(exc)
+            k_tau = math.inf if exc.scale is None else exc.scale
+        k = max(k, k_tau)
+    return k, (errs[0] if errs else None)
+
+
+def plan(traj: JointTrajectory, config: BoardConfig, *, clock_hz: int, start_positions=None,
+         robot=None, time_scale: bool = False, min_spacing_ticks: int | None = None) -> Plan:
+    """Check and encode ``traj`` for the board (see the module docstring)."""
+    k_total = 1.0
+    spu = config.steps_per_unit
+    x0 = config.to_steps(traj.q[0])
+    want = np.floor(x0 + 0.5).astype(np.int64)
+    if start_positions is not None:
+        have = np.asarray(start_positions, dtype=np.int64)
+        if np.any(have != want):
+            j = int(np.flatnonzero(have != want)[0])
+            raise StartMismatchError(
+                f"trajectory starts at q{j + 1}={traj.q[0, j]:.6g} {config.unit} (step {int(want[j])}) "
+                f"but axis {j + 1} is at step {int(have[j])} "
+                f"(q={have[j] / spu[j]:.6g} {config.unit}): move there first")
+    for _attempt in range(4):
+        coeffs = traj.coefficients()
+        ideal = tuple(ideal_steps(traj.t, coeffs[:, j], spu[j]) for j in range(3))
+        _limits(traj, config, ideal, robot)
+        k, err = _check_dynamic(traj, config, robot)
+        if err is None:
+            k_sp, err = _spacing(traj, config, ideal, clock_hz, min_spacing_ticks)
+            k = max(k, k_sp)
+        if err is None:
+            break
+        if not time_scale or err.scale is None or not math.isfinite(k):
+            raise err
+        k *= 1.0 + 1e-6
+        k_total *= k
+        traj = traj.scaled(k)
+        warnings.warn(TimeScaledWarning(f"trajectory slowed down {k_total:.4g}x to fit the limits "
+                                        f"({err.reason} at joint {err.joint + 1})"), stacklevel=2)
+    else:  # pragma: no cover - scaling converges in one or two rounds
+        raise err
+    f = clock_hz
+    E = config.max_early_s * f
+    min_sp = _min_spacing(config, clock_hz, min_spacing_ticks)
+    segs = []
+    for j in range(3):
+        T = (ideal[j].times - traj.t[0]) * f
+        try:
+            segs.append(compress_axis(j, T, ideal[j].dirs, E, min_sp[j]))
+        except SpacingError as exc:  # cannot happen after _spacing; kept as a typed refusal
+            t = float(ideal[j].times[exc.step])
+            raise StepRateError("steps closer than the pulse limit", t=t, joint=j,
+                                sample=_nearest_sample(traj, t)) from None
+    end = np.floor(config.to_steps(traj.q[-1]) + 0.5).astype(np.int64)
+    for j in range(3):  # carried fractions: the net pulses are the rounded target, exactly
+        net = int(np.where(segs[j].dirs < 0, -1, 1).sum()) if segs[j].dirs.size else 0
+        assert net == int(end[j] - want[j]), "net steps differ from the rounded target"
+    return Plan(traj, k_total, int(clock_hz), config.max_early_s, ideal, tuple(segs),
+                tuple(int(v) for v in want), tuple(int(v) for v in end))
+
+
+def _min_spacing(config, clock_hz, override):
+    if override is not None:
+        return [int(override)] * 3
+    return [protocol.min_step_spacing_ticks(clock_hz, a.max_step_rate_hz) for a in config.axes]
+
+
+def _spacing(traj, config, ideal, clock_hz, override):
+    """Exact check: the ideal spacing must leave one tick above the board's pulse limit."""
+    min_sp = _min_spacing(config, clock_hz, override)
+    k_need, err = 1.0, None
+    for j, ist in enumerate(ideal):
+        if ist.times.size < 2:
+            continue
+        d = np.diff(ist.times) * clock_hz
+        need = min_sp[j] + 1.0
+        if d.min() < need:
+            n = int(np.argmin(d))
+            k = need / d.min()
+            if err is None:
+                t = float(ist.times[n + 1])
+                err = StepRateError("steps closer than the pulse limit", sample=_nearest_sample(traj, t), t=t,
+                                    joint=j, value=float(clock_hz / d.min()),
+                                    limit=float(clock_hz / need), unit="steps/s", scale=k)
+            k_need = max(k_need, k)
+    return k_need, err
+
+
+__all__ = ["Plan", "plan", "TimeScaledWarning", "IdealSteps", "SpacingError"]

@@ -1,0 +1,390 @@
+"""Joint path -> ideal step times -> timed segments (Klipper-style interval/count/add).
+
+Ideal steps, with carried fractions
+    The continuous step position of an axis is x(t) = q(t)·steps_per_unit.
+    The commanded integer position is round(x(t)) = floor(x + 1/2) at every
+    instant, so a step happens exactly when x crosses a half-integer level.
+    Fractions are never dropped: the net step count of any stretch is
+    round(x_end) - round(x_start), and successive stretches compose.
+    Crossings are solved on the monotone pieces of the interpolant (split at
+    the roots of dx/dt) by a safeguarded Newton iteration, vectorised over
+    every step of the trajectory.
+
+Segments
+    A segment is (count, interval, add) in Q12 clock ticks (protocol.py):
+    step m of a segment (m = 1..count) falls on tick
+    (anchor·2^12 + m·interval + add·m(m-1)/2) >> 12, where ``anchor`` is the
+    tick of the axis's previous step (or the move's start tick).  Each step k
+    has the window [ceil(T_k - E), floor(T_k)] (T_k ideal tick, E the
+    early bound in ticks): never late, at most E early.  The last step of
+    every segment is placed on the tick c_k = middle of its window — always
+    possible because count <= 2^12 — so every segment starts from a known
+    anchor and all segments can be fitted and verified independently, in
+    bulk.  The quadratic (``add``) is a least-squares fit to the window
+    centres; a segment is accepted only when the exact board integers put
+    every step inside its window and keep every spacing above the pulse limit.
+    Segments are found by bisection from long chunks, then neighbours are
+    merged while the merged fit still passes.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .protocol import FRAC_BITS, HEAD_DIR_NEG, HEAD_FINAL, MAX_COUNT, MAX_INTERVAL
+
+# ----------------------------------------------------------------- ideal steps
+
+_BERN = np.array([[math.comb(k, j) / math.comb(4, j) if j <= k else 0.0 for j in range(5)]
+                  for k in range(5)])
+
+
+@dataclass(frozen=True)
+class IdealSteps:
+    """Ideal steps of one axis: times (s, absolute trajectory time), directions (+1/-1).
+
+    ``x_min``/``x_max`` are the extremes of the continuous step position and
+    ``t_min``/``t_max`` where they happen (for limit checks).
+    """
+
+    times: np.ndarray
+    dirs: np.ndarray
+    x_start: float
+    x_end: float
+    x_min: float
+    x_max: float
+    t_min: float
+    t_max: float
+
+    @property
+    def net_steps(self) -> int:
+        return int(self.dirs.sum())
+
+
+def _polyval(c, s):
+    out = c[..., -1]
+    for j in range(c.shape[-1] - 2, -1, -1):
+        out = out * s + c[..., j]
+    return out
+
+
+def _horner2(cr, s):
+    """p(s) and p'(s) of coefficient rows cr (deg+1, M) at s (M,)."""
+    p = cr[-1].copy()
+    dp = np.zeros_like(s)
+    for j in range(cr.shape[0] - 2, -1, -1):
+        dp = dp * s + p
+        p = p * s + cr[j]
+    return p, dp
+
+
+def _newton(cr, s, lo, hi, sgn, tol=1e-9, max_iter=100):
+    """Roots of monotone polynomials in brackets [lo, hi]: Newton, bisection when it leaves the bracket."""
+    idx = None                                            # None: all samples still active
+    for it in range(max_iter):
+        cc = cr if idx is None else cr[:, idx]
+        ss = s if idx is None else s[idx]
+        la = lo if idx is None else lo[idx]
+        ha = hi if idx is None else hi[idx]
+        f, fp = _horner2(cc, ss)
+        below = (sgn if idx is None else sgn[idx]) * f < 0   # the root lies later in s
+        la = np.where(below, ss, la)
+        ha = np.where(below, ha, ss)
+        step = f / np.where(fp != 0, fp, np.inf)
+        new = ss - step
+        done = (np.abs(step) <= tol) | (ha - la <= 1e-15)
+        bad = (fp == 0) | (new < la) | (new > ha)
+        new = np.where(bad & ~done, 0.5 * (la + ha), new)
+        if idx is None:
+            s, lo, hi = new, la, ha
+            if it >= 2 and done.mean() > 0.5:
+                idx = np.flatnonzero(~done)
+        else:
+            s[idx], lo[idx], hi[idx] = new, la, ha
+            idx = idx[~done]
+        if (idx is not None and idx.size == 0) or (idx is None and done.all()):
+            break
+    return s
+
+
+def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float) -> IdealSteps:
+    """Half-integer crossings of x(t) = steps_per_unit · q(t) for one axis.
+
+    ``coeffs`` (N-1, 6): power-basis coefficients of q on each piece in s in [0, 1].
+    """
+    cx = coeffs * steps_per_unit
+    h = np.diff(t_knots)
+    P = cx.shape[0]
+    d = cx[:, 1:] * np.arange(1, cx.shape[1])            # dx/ds, degree 4
+    bern = d @ _BERN.T
+    scale = np.abs(cx).max(axis=1) + 1.0
+    flat = np.abs(bern).max(axis=1) <= 1e-13 * scale       # constant piece
+    mono = flat | np.all(bern > 0, axis=1) | np.all(bern < 0, axis=1)
+    piece = [np.arange(P)[mono]]
+    sa = [np.zeros(int(mono.sum()))]
+    sb = [np.ones(int(mono.sum()))]
+    for i in np.flatnonzero(~mono):                       # rare: near reversals
+        r = np.roots(d[i, ::-1]) if np.any(d[i] != 0) else np.array([])
+        r = np.sort(r.real[(np.abs(r.imag) < 1e-12) & (r.real > 0) & (r.real < 1)])
+        knots = np.concatenate(([0.0], r, [1.0]))
+        piece.append(np.full(knots.size - 1, i))
+        sa.append(knots[:-1])
+        sb.append(knots[1:])
+    piece = np.concatenate(piece)
+    sa, sb = np.concatenate(sa), np.concatenate(sb)
+    order = np.lexsort((sa, piece))
+    piece, sa, sb = piece[order], sa[order], sb[order]
+    c = cx[piece]
+    xa, xb = _polyval(c, sa), _polyval(c, sb)
+    na, nb = np.floor(xa + 0.5), np.floor(xb + 0.5)
+    cnt = (nb - na).astype(np.int64)
+    ext_t = np.concatenate((t_knots[piece] + sa * h[piece], [t_knots[-1]]))
+    ext_x = np.concatenate((xa, xb[-1:]))
+    kmin, kmax = int(np.argmin(ext_x)), int(np.argmax(ext_x))
+    n = np.abs(cnt)
+    total = int(n.sum())
+    if total == 0:
+        return IdealSteps(np.zeros(0), np.zeros(0, np.int8), float(xa[0]), float(xb[-1]),
+                          float(ext_x[kmin]), float(ext_x[kmax]), float(ext_t[kmin]), float(ext_t[kmax]))
+    rep = np.repeat(np.arange(piece.size), n)
+    k = np.arange(total) - np.repeat(np.cumsum(n) - n, n)   # 0.. within the piece
+    sgn_p = np.sign(cnt)
+    sgn = sgn_p[rep]
+    level = na[rep] + sgn * (k + 0.5)
+    cr = np.ascontiguousarray(c.T)[:, rep]               # (6, total): one row per power
+    cr[0] -= level                                        # solve p(s) = 0
+    # first guess: cubic Hermite interpolation of the inverse s(x) on the piece
+    dc = d[piece]
+    dxa, dxb = _polyval(dc, sa), _polyval(dc, sb)
+    span_x, span_s = xb - xa, sb - sa
+    ok_p = span_x != 0
+    safe = np.where(ok_p, span_x, 1.0)
+    mu0 = np.clip(np.where(dxa != 0, span_x / np.where(dxa != 0, dxa, 1.0), 3.0) / span_s, 0.0, 3.0)
+    mu1 = np.clip(np.where(dxb != 0, span_x / np.where(dxb != 0, dxb, 1.0), 3.0) / span_s, 0.0, 3.0)
+    u = (level - xa[rep]) / safe[rep]
+    u2 = u * u
+    H = u2 * (3.0 - 2.0 * u) + mu0[rep] * u * (1.0 - u) ** 2 + mu1[rep] * u2 * (u - 1.0)
+    lo, hi = sa[rep], sb[rep]
+    s = lo + span_s[rep] * H
+    # one Newton step: its error is ~ (h ẍ / 2ẋ) · step², negligible once the step is < 1e-7
+    f, fp = _horner2(cr, s)
+    step = f / np.where(fp != 0, fp, np.inf)
+    s = s - step
+    good = (np.abs(step) <= 1e-7) & (s >= lo) & (s <= hi) & (fp != 0)
+    if not good.all():                                    # near reversals: bracketed Newton
+        bad = np.flatnonzero(~good)
+        s[bad] = _newton(cr[:, bad], np.clip(s[bad], lo[bad], hi[bad]), lo[bad].copy(),
+                         hi[bad].copy(), sgn[bad])
+    times = t_knots[piece[rep]] + s * h[piece[rep]]
+    return IdealSteps(times, sgn.astype(np.int8), float(xa[0]), float(xb[-1]),
+                      float(ext_x[kmin]), float(ext_x[kmax]), float(ext_t[kmin]), float(ext_t[kmax]))
+
+
+# ----------------------------------------------------------------- segments
+
+@dataclass(frozen=True)
+class AxisSegments:
+    """The segments of one axis and the exact ticks the board will step on.
+
+    Ticks are relative to the tick of trajectory time ``t0``; the move's
+    start tick (the first anchor) is ``start_anchor`` = -ceil(E), so that no
+    step window is clipped by the start.
+    ``anchors[j]`` is the tick segment j starts from (when the board begins
+    executing it: the host must have delivered it by then).
+    """
+
+    heads: np.ndarray
+    counts: np.ndarray
+    intervals: np.ndarray
+    adds: np.ndarray
+    anchors: np.ndarray
+    start_anchor: int
+    exec_ticks: np.ndarray
+    ideal_ticks: np.ndarray
+    dirs: np.ndarray
+
+    @property
+    def n_segments(self) -> int:
+        return int(self.counts.size)
+
+    def items(self) -> list:
+        return list(zip(self.heads.tolist(), self.counts.tolist(), self.intervals.tolist(),
+                        self.adds.tolist()))
+
+
+def _fit(b, e, W, min_spacing, F, start_anchor, fit="ls"):
+    """Fit and verify candidate segments [b, e) (index arrays, ascending, disjoint).
+
+    W = (lo, hi, c, mid): per-step window bounds, pinned ticks and window
+    centres.  Returns (ok per segment, interval, add, exact step ticks).
+    """
+    lo, hi, c, mid = W
+    n = e - b
+    S = n.size
+    ends = np.cumsum(n)
+    starts = ends - n
+    total = int(ends[-1])
+    seg = np.repeat(np.arange(S), n)
+    if b[0] + total == e[-1]:                     # contiguous candidates: no gather
+        sl = slice(int(b[0]), int(e[-1]))
+        lo_s, hi_s, mid_s = lo[sl], hi[sl], mid[sl]
+    else:
+        idx = np.arange(total) + np.repeat(b - starts, n)
+        lo_s, hi_s, mid_s = lo[idx], hi[idx], mid[idx]
+    m = np.arange(1, total + 1) - np.repeat(starts, n)
+    anchor = np.where(b > 0, c[np.maximum(b - 1, 0)], start_anchor)
+    one = float(1 << F)
+    nf = n.astype(np.float64)
+    Yn = (c[e - 1] - anchor + 0.5) * one
+    if fit == "ls":
+        # least squares for add with the last step pinned: y(m) = Yn m/n + A m(m-n)/2
+        mf = m.astype(np.float64)
+        g = mf * (mf - nf[seg]) * 0.5
+        r = (mid_s - anchor[seg]) * one - (Yn / nf)[seg] * mf
+        gr = np.add.reduceat(g * r, starts)
+        s2 = nf * (nf + 1) * (2 * nf + 1) / 6
+        s3 = (nf * (nf + 1) / 2) ** 2
+        s4 = s2 * (3 * nf * nf + 3 * nf - 1) / 5
+        gg = (s4 - 2 * nf * s3 + nf * nf * s2) / 4
+        A = np.rint(gr / np.where(gg > 0, gg, np.inf))
+    else:
+        # through the window centre of the middle step
+        mm = (n + 1) // 2
+        mmf = mm.astype(np.float64)
+        den = mmf * (mmf - nf) * 0.5
+        ym = (mid[b + mm - 1] - anchor) * one - Yn * mmf / nf
+        A = np.rint(ym / np.where(den != 0, den, np.inf))
+    I = np.rint((Yn - A * nf * (nf - 1) * 0.5) / nf).astype(np.int64)
+    A = A.astype(np.int64)
+    ex = ((anchor << F)[seg] + m * I[seg] + A[seg] * ((m * (m - 1)) >> 1)) >> F
+    bad = (ex < lo_s) | (ex > hi_s)
+    d = np.empty_like(ex)
+    d[1:] = ex[1:] - ex[:-1]
+    d[starts] = ex[starts] - anchor
+    sp = d < min_spacing
+    if b[0] == 0:
+        sp[0] = False                             # the move's first step follows the start tick
+    bad |= sp
+    seg_ok = np.add.reduceat(bad.astype(np.int8), starts) == 0
+    last = I + (n - 1) * A
+    seg_ok &= (I > 0) & (I < MAX_INTERVAL) & (last > 0) & (last < MAX_INTERVAL)
+    seg_ok &= ex[ends - 1] == c[e - 1]
+    return seg_ok, I, A, ex
+
+
+def _initial_chunks(T, early_ticks, run_start, run_end, gain):
+    """Chunk starts sized from the local third difference of the ideal ticks.
+
+    A quadratic in the step index misses a cubic term d3·m³/6 by about
+    d3·n³/(6·40) over n steps when both ends are pinned, so n ~ gain·(E/d3)^(1/3)
+    keeps most chunks inside the window; the ones that fail are bisected.
+    """
+    K = T.size
+    if K < 4:
+        d3 = np.full(K, np.inf)
+    else:
+        d3 = np.abs(T[3:] - 3 * T[2:-1] + 3 * T[1:-2] - T[:-3])
+        d3 = np.r_[d3, np.repeat(d3[-1], 3)]
+        from scipy.ndimage import maximum_filter1d
+        d3 = maximum_filter1d(d3, size=33)
+    with np.errstate(divide="ignore"):
+        n_est = np.clip(gain * np.cbrt(early_ticks / np.maximum(d3, 1e-300)), 1.0, MAX_COUNT)
+    W = np.cumsum(1.0 / n_est)
+    cut = np.flatnonzero(np.diff(np.floor(W))) + 1
+    starts = np.zeros(K + 1, bool)
+    starts[cut] = True
+    starts[run_start] = True
+    starts[K] = False
+    b = np.flatnonzero(starts[:K])
+    # no chunk may exceed MAX_COUNT steps
+    e = np.r_[b[1:], K]
+    long = np.flatnonzero(e - b > MAX_COUNT)
+    if long.size:
+        extra = [np.arange(b[j] + MAX_COUNT, e[j], MAX_COUNT) for j in long]
+        b = np.sort(np.concatenate([b] + extra))
+    return b
+
+
+def compress_axis(axis: int, ideal_ticks: np.ndarray, dirs: np.ndarray, early_ticks: float,
+                  min_spacing: int, frac_bits: int = FRAC_BITS, merge_rounds: int = 1,
+                  est_gain: float = 3.0, fit: str = "mid") -> AxisSegments:
+    """Segments for one axis whose ideal step ticks (relative to the tick of t0) are given."""
+    K = ideal_ticks.size
+    # the move starts early_ticks before t0 so that no window is clipped by the start
+    start_anchor = -int(math.ceil(early_ticks))
+    empty = np.zeros(0, np.int64)
+    if K == 0:
+        return AxisSegments(empty, empty, empty, empty, empty, start_anchor, empty, ideal_ticks, dirs)
+    lo = np.ceil(ideal_ticks - early_ticks).astype(np.int64)
+    hi = np.floor(ideal_ticks).astype(np.int64)
+    c = (lo + hi) // 2
+    W = (lo, hi, c, (lo + hi + 1) * 0.5)
+    run_start = np.r_[0, np.flatnonzero(np.diff(dirs)) + 1]
+    run_end = np.r_[run_start[1:], K]
+    # accepted segments, indexed by their first step: interval, add; exec ticks per step
+    I_at = np.zeros(K, np.int64)
+    A_at = np.zeros(K, np.int64)
+    end_at = np.zeros(K, np.int64)
+
+    def try_fit(b, e):
+        ok, I, A, ex = _fit(b, e, W, min_spacing, frac_bits, start_anchor, fit)
+        g = b[ok]
+        I_at[g], A_at[g], end_at[g] = I[ok], A[ok], e[ok]
+        return ok
+
+    b = _initial_chunks(ideal_ticks, early_ticks, run_start, run_end, est_gain)
+    e = np.r_[b[1:], K]
+    accepted = []
+    while b.size:                                   # bisect what fails
+        ok = try_fit(b, e)
+        accepted.append(b[ok])
+        bad_b, bad_e = b[~ok], e[~ok]
+        single = bad_e - bad_b == 1
+        if np.any(single):
+            raise SpacingError(axis, int(bad_b[single][0]))
+        mid = (bad_b + bad_e) // 2
+        b = np.concatenate((bad_b, mid))
+        e = np.concatenate((mid, bad_e))
+        o = np.argsort(b)
+        b, e = b[o], e[o]
+    b = np.sort(np.concatenate(accepted))
+    is_run_start = np.zeros(K + 1, bool)
+    is_run_start[run_start] = True
+    for _ in range(merge_rounds):                   # merge neighbours while the fit holds
+        merged = False
+        for parity in (0, 1):
+            e = end_at[b]
+            j = np.arange(parity, b.size - 1, 2)
+            cand = j[(~is_run_start[b[j + 1]]) & (e[j + 1] - b[j] <= MAX_COUNT)]
+            if cand.size == 0:
+                continue
+            ok = try_fit(b[cand], e[cand + 1])
+            if ok.any():
+                merged = True
+                drop = np.zeros(b.size, bool)
+                drop[cand[ok] + 1] = True
+                b = b[~drop]
+        if not merged:
+            break
+    e = end_at[b]
+    n = e - b
+    I, A = I_at[b], A_at[b]
+    neg = dirs[b] < 0
+    heads = (axis + np.where(neg, HEAD_DIR_NEG, 0)).astype(np.int64)
+    heads[-1] |= HEAD_FINAL
+    anchors = np.where(b > 0, c[np.maximum(b - 1, 0)], start_anchor)
+    seg = np.repeat(np.arange(b.size), n)
+    m = np.arange(1, K + 1) - np.repeat(b, n)
+    ex = ((anchors << frac_bits)[seg] + m * I[seg] + A[seg] * ((m * (m - 1)) >> 1)) >> frac_bits
+    return AxisSegments(heads, n.astype(np.int64), I, A, anchors, start_anchor, ex, ideal_ticks, dirs)
+
+
+class SpacingError(Exception):
+    """Two ideal steps closer than the pulse limit allows (raised to the planner)."""
+
+    def __init__(self, axis, step):
+        self.axis = axis
+        self.step = step
+        super().__init__(f"axis {axis + 1}: step {step} cannot keep the pulse spacing")
