@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import csv
 import io
-import math
+import operator
 from pathlib import Path
 
 import numpy as np
@@ -108,43 +108,45 @@ def read_csv(path, noise_m: float | None = None) -> Trajectory:
     rows, lines = [], []
     try:
         for row in reader:
-            line = reader.line_num
-            if not row or all(not c.strip() for c in row):
+            if not "".join(row).strip():
                 continue  # blank lines carry nothing
             if names is None:
-                names, index = _header(path, row, line)
+                names, index = _header(path, row, reader.line_num)
                 continue
-            sample = len(rows)
-            if len(row) != len(names):
-                raise TrajectoryFileError(path, f"has {len(row)} fields, the header has {len(names)}",
-                                          line, sample)
-            values = []
-            for name, cell in zip(names, row):
-                if name not in COLUMNS:
-                    values.append(math.nan)  # ignored column: never parsed
-                    continue
-                try:
-                    v = float(cell)
-                except ValueError:
-                    raise TrajectoryFileError(path, f"{cell.strip()!r} is not a number", line, sample,
-                                              name) from None
-                if not math.isfinite(v):
-                    raise TrajectoryFileError(path, f"value {cell.strip()!r} is not finite", line, sample,
-                                              name)
-                values.append(v)
-            rows.append(values)
-            lines.append(line)
+            rows.append(row)
+            lines.append(reader.line_num)
     except csv.Error as exc:
         raise TrajectoryFileError(path, f"is not valid CSV: {exc}", reader.line_num) from None
     if names is None:
         raise TrajectoryFileError(path, "is empty (no header line)")
+    for k, row in enumerate(rows):
+        if len(row) != len(names):
+            raise TrajectoryFileError(path, f"has {len(row)} fields, the header has {len(names)}", lines[k], k)
+    wanted = [c for c in COLUMNS if c in index]          # other columns are never parsed
+    pick = operator.itemgetter(*[index[c] for c in wanted])
+    cells = [pick(row) for row in rows]
+    try:
+        data = np.array(cells, dtype=float).reshape(len(rows), len(wanted))
+    except ValueError:  # find the first offending cell for the message (Python's float() rules, as numpy's)
+        for k, values in enumerate(cells):
+            for name, cell in zip(wanted, values):
+                try:
+                    float(cell)
+                except ValueError:
+                    raise TrajectoryFileError(path, f"{cell.strip()!r} is not a number", lines[k], k,
+                                              name) from None
+        raise
+    bad = np.argwhere(~np.isfinite(data))
+    if bad.size:
+        k, j = map(int, bad[0])
+        raise TrajectoryFileError(path, f"value {cells[k][j].strip()!r} is not finite", lines[k], k, wanted[j])
+    index = {c: j for j, c in enumerate(wanted)}
     have_v = VELOCITY[0] in index
     have_a = ACCELERATION[0] in index
     need = 2 if (have_v and have_a) else MIN_SAMPLES
     if len(rows) < need:
         why = "" if need == 2 else " to compute the missing derivatives"
         raise TrajectoryFileError(path, f"has {len(rows)} data rows; at least {need} are needed{why}")
-    data = np.array(rows, dtype=float)
 
     def cols(group):
         return data[:, [index[c] for c in group]]
@@ -153,7 +155,7 @@ def read_csv(path, noise_m: float | None = None) -> Trajectory:
     steps = np.diff(t) <= 0.0
     if steps.any():
         k = int(np.argmax(steps)) + 1
-        raise TrajectoryFileError(path, f"time must increase strictly: t = {t[k]!r} follows {t[k - 1]!r}",
+        raise TrajectoryFileError(path, f"time must increase strictly: t = {float(t[k])!r} follows {float(t[k - 1])!r}",
                                   lines[k], k, "t")
     P = cols(POSITION)
     fit = None

@@ -85,11 +85,10 @@ def plane_basis(normal) -> tuple:
 
 def _ellipse(center, a, b, omega, phase, e1, e2, t):
     phi = omega * t + phase
-    c, s = np.cos(phi), np.sin(phi)
-    P = center + np.outer(a * c, e1) + np.outer(b * s, e2)
-    dP = np.outer(-a * omega * s, e1) + np.outer(b * omega * c, e2)
-    ddP = -(omega * omega) * (np.outer(a * c, e1) + np.outer(b * s, e2))
-    return P, dP, ddP
+    c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    rel = (a * c) * e1 + (b * s) * e2
+    dP = omega * ((-a * s) * e1 + (b * c) * e2)
+    return center + rel, dP, -(omega * omega) * rel
 
 
 @dataclass(frozen=True)
@@ -102,6 +101,7 @@ class Ellipse:
     period: float
     phase: float = 0.0
     normal: tuple = (0.0, 0.0, 1.0)
+    basis: tuple = field(init=False, repr=False, compare=False, default=None)  # (e1, e2, n), derived
 
     def __post_init__(self):
         object.__setattr__(self, "center", _tup3("center", self.center))
@@ -109,7 +109,9 @@ class Ellipse:
         object.__setattr__(self, "b", _positive("b", self.b))
         object.__setattr__(self, "period", _positive("period", self.period))
         object.__setattr__(self, "phase", _number("phase", self.phase))
-        object.__setattr__(self, "normal", tuple(float(x) for x in plane_basis(self.normal)[2]))
+        basis = plane_basis(self.normal)
+        object.__setattr__(self, "normal", tuple(float(x) for x in basis[2]))
+        object.__setattr__(self, "basis", basis)
 
     @property
     def duration(self):
@@ -117,7 +119,7 @@ class Ellipse:
 
     def evaluate(self, t):
         tt, scalar = times(t)
-        e1, e2, _ = plane_basis(self.normal)
+        e1, e2, _ = self.basis
         return _out(*_ellipse(np.array(self.center), self.a, self.b, TAU / self.period,
                               self.phase, e1, e2, tt), scalar)
 
@@ -131,13 +133,16 @@ class Circle:
     period: float
     phase: float = 0.0
     normal: tuple = (0.0, 0.0, 1.0)
+    basis: tuple = field(init=False, repr=False, compare=False, default=None)  # (e1, e2, n), derived
 
     def __post_init__(self):
         object.__setattr__(self, "center", _tup3("center", self.center))
         object.__setattr__(self, "radius", _positive("radius", self.radius))
         object.__setattr__(self, "period", _positive("period", self.period))
         object.__setattr__(self, "phase", _number("phase", self.phase))
-        object.__setattr__(self, "normal", tuple(float(x) for x in plane_basis(self.normal)[2]))
+        basis = plane_basis(self.normal)
+        object.__setattr__(self, "normal", tuple(float(x) for x in basis[2]))
+        object.__setattr__(self, "basis", basis)
 
     @property
     def duration(self):
@@ -145,7 +150,7 @@ class Circle:
 
     def evaluate(self, t):
         tt, scalar = times(t)
-        e1, e2, _ = plane_basis(self.normal)
+        e1, e2, _ = self.basis
         r = self.radius
         return _out(*_ellipse(np.array(self.center), r, r, TAU / self.period, self.phase,
                               e1, e2, tt), scalar)
@@ -165,6 +170,7 @@ class Helix:
     pitch_m: float
     phase: float = 0.0
     normal: tuple = (0.0, 0.0, 1.0)
+    basis: tuple = field(init=False, repr=False, compare=False, default=None)  # (e1, e2, n), derived
 
     def __post_init__(self):
         object.__setattr__(self, "center", _tup3("center", self.center))
@@ -172,7 +178,9 @@ class Helix:
         object.__setattr__(self, "period", _positive("period", self.period))
         object.__setattr__(self, "pitch_m", _number("pitch_m", self.pitch_m))
         object.__setattr__(self, "phase", _number("phase", self.phase))
-        object.__setattr__(self, "normal", tuple(float(x) for x in plane_basis(self.normal)[2]))
+        basis = plane_basis(self.normal)
+        object.__setattr__(self, "normal", tuple(float(x) for x in basis[2]))
+        object.__setattr__(self, "basis", basis)
 
     @property
     def duration(self):
@@ -180,7 +188,7 @@ class Helix:
 
     def evaluate(self, t):
         tt, scalar = times(t)
-        e1, e2, n = plane_basis(self.normal)
+        e1, e2, n = self.basis
         r = self.radius
         P, dP, ddP = _ellipse(np.array(self.center), r, r, TAU / self.period, self.phase, e1, e2, tt)
         rise = self.pitch_m / self.period

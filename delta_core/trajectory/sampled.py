@@ -43,8 +43,8 @@ class Trajectory:
             step = np.diff(t) <= 0.0
             if step.any():
                 k = _first_bad(step) + 1
-                raise InputError("trajectory.t", f"must increase strictly: t = {t[k]!r} follows "
-                                 f"t = {t[k - 1]!r}", k)
+                raise InputError("trajectory.t", f"must increase strictly: t = {float(t[k])!r} follows "
+                                 f"t = {float(t[k - 1])!r}", k)
         t.setflags(write=False)
         object.__setattr__(self, "t", t)
         for name in ("P", "dP", "ddP"):
@@ -74,7 +74,7 @@ class Trajectory:
         m = (self.t >= t0) & (self.t <= t1)
         if not m.any():
             raise InputError("slice", f"no sample lies in [{t0!r}, {t1!r}] "
-                             f"(trajectory spans [{self.t[0]!r}, {self.t[-1]!r}])")
+                             f"(trajectory spans [{float(self.t[0])!r}, {float(self.t[-1])!r}])")
         return Trajectory(self.t[m], self.P[m], self.dP[m], self.ddP[m])
 
 
