@@ -35,6 +35,7 @@ PROG = "delta-core"
 EXIT_USAGE = 2          # user errors: bad input of any kind
 EXIT_INTERNAL = 1       # a bug: reported on one line all the same
 PROGRESS_MIN_SAMPLES = 50_000   # below this the work takes well under a second
+BIG_FILE_BYTES = 10_000_000
 # Inverse dynamics runs in chunks: bounded memory, and (measured) 5000-sample
 # chunks are as fast as one big batch or faster (cache-sized temporaries).
 CHUNK_SAMPLES = 5_000
@@ -269,9 +270,14 @@ def cmd_trajectory(args) -> int:
         raise UsageError(f"--path {args.path} has no natural duration: give --duration")
     traj = tr.sample(path, duration, args.rate)
     # refuse a path the robot cannot follow now, not later in inverse dynamics
-    check_pose(desc, traj.P, sample_offset=0)
-    tr.write_csv(traj, args.out)
+    try:
+        check_pose(desc, traj.P, sample_offset=0)
+    except KinematicsError as exc:
+        raise _with_time(exc, traj.t, f"{args.path} path") from None
     n = len(traj.t)
+    if n >= PROGRESS_MIN_SAMPLES:
+        _note(f"writing {n} samples to {args.out} ...")
+    tr.write_csv(traj, args.out)
     print(f"{desc.name}: {args.path} path, {n} samples at {args.rate:g} Hz, "
           f"t = {traj.t[0]:g} .. {traj.t[-1]:g} s -> {args.out}")
     if args.plot:
@@ -291,6 +297,13 @@ def id_columns(multipliers_count: int = 0) -> list[str]:
     for pre in ("q", "dq", "ddq", "tau"):
         cols += [f"{pre}{i}" for i in (1, 2, 3)]
     return cols + [f"lam{k + 1}" for k in range(multipliers_count)]
+
+
+def _with_time(exc: KinematicsError, t, source: str) -> KinematicsError:
+    """The same error, saying which file and at what time t the bad sample lies."""
+    if exc.sample is None or not 0 <= exc.sample < len(t):
+        return exc
+    return type(exc)(f"{exc.reason} ({source}, t = {t[exc.sample]:.9g} s)", exc.sample, exc.point, exc.leg)
 
 
 def _with_offset(exc: KinematicsError, offset: int) -> KinematicsError:
@@ -358,10 +371,20 @@ class _IDResult:
         self.model, self.tau = model, tau
 
 
+def _note(text: str) -> None:
+    print(f"{PROG}: {text}", file=sys.stderr, flush=True)
+
+
 def read_trajectory(path):
     """The trajectory module's CSV reader; any content error names the file."""
     from .trajectory import read_csv
 
+    try:
+        size = os.path.getsize(path)
+    except OSError:
+        size = 0
+    if size > BIG_FILE_BYTES:  # ~50 000 rows: parsing takes a noticeable moment
+        _note(f"reading {path} ({size / 1e6:.1f} MB) ...")
     try:
         return read_csv(path)
     except OSError:
@@ -380,8 +403,11 @@ def cmd_inverse_dynamics(args) -> int:
     N = len(traj.t)
     if N == 0:
         raise InputError(str(args.trajectory), "holds no samples")
-    tau, q, dq, ddq, lam, res = run_inverse_dynamics(
-        desc, traj, args.model, args.multipliers, Progress("inverse dynamics", N))
+    try:
+        tau, q, dq, ddq, lam, res = run_inverse_dynamics(
+            desc, traj, args.model, args.multipliers, Progress("inverse dynamics", N))
+    except KinematicsError as exc:
+        raise _with_time(exc, traj.t, str(args.trajectory)) from None
     parts = [np.reshape(traj.t, (N, 1)), traj.P, q, dq, ddq, tau] + ([lam] if lam is not None else [])
     data = np.hstack(parts)
     cols = id_columns(0 if lam is None else lam.shape[1])

@@ -8,8 +8,13 @@
 2. The same for the 3PUS reference circle.
 3. The Li & Xu and Staicu validation scenarios (torque curves).
 
-Every scenario is one period sampled at ``--rate`` Hz (default 1 kHz); PNG
-plots go to ``--out``.  The run takes a few seconds.
+Every scenario is one period sampled at ``--rate`` Hz (default 1 kHz).  PNGs
+in ``--out``: ``3rus_torques_T1`` (τ_i(t), models overlaid, their difference
+below), ``3rus_model_comparison`` (T = 10 s beside T = 1 s),
+``3rus_joints_T1`` (θ, θ̇, θ̈), ``3rus_path`` (3D with the robot, top and side
+views), the same two torque figures for the 3PUS, and ``<preset>_torques`` /
+``<preset>_path`` for ``3rus-li-xu`` and ``3rus-staicu``.  The run takes a
+few seconds (most of it rendering the PNGs).
 """
 from __future__ import annotations
 
@@ -126,18 +131,20 @@ def run(out: Path, rate_hz: float = 1000.0, stream=None) -> int:
             f"{np.abs(slow.m2.tau - slow.m1.tau).max():.4g}, T = 1 s {np.abs(fast.m2.tau - fast.m1.tau).max():.4g}"
             f" -> ratio {ratio:.4f} (purely inertial: (10/1)² = 100)")
         say("")
-        for sc in (slow, fast):
-            written.append(plots.plot_torques(
-                sc.results, sc.t, out / f"{name}_torques_T{sc.period_s:g}.png", desc=desc,
-                title=f"{name}: reference circle, T = {sc.period_s:g} s, model 1 vs model 2"))
+        # the fast circle in detail (with the model difference); the slow one
+        # is in the side-by-side comparison, where the two models coincide
+        written.append(plots.plot_torques(
+            fast.results, fast.t, out / f"{name}_torques_T1.png", desc=desc,
+            title=f"{name}: reference circle, T = 1 s, model 1 vs model 2"))
         written.append(plots.plot_torque_comparison(
             {f"T = {sc.period_s:g} s": (sc.t, sc.results) for sc in (slow, fast)},
             out / f"{name}_model_comparison.png", desc=desc,
             title=f"{name}: reference circle, slow vs fast, model 1 (solid) vs model 2 (dashed)"))
-        written.append(plots.plot_joints(fast.m1.ik, fast.t, out / f"{name}_joints_T1.png", desc=desc,
-                                         title=f"{name}: joint trajectories, reference circle T = 1 s"))
-        written.append(plots.plot_path(fast.P, out / f"{name}_path.png", desc=desc, q=fast.m1.ik.q[0],
-                                       title=f"{name}: reference circle"))
+        if name == "3rus":
+            written.append(plots.plot_joints(fast.m1.ik, fast.t, out / f"{name}_joints_T1.png", desc=desc,
+                                             title=f"{name}: joint trajectories, reference circle T = 1 s"))
+            written.append(plots.plot_path(fast.P, out / f"{name}_path.png", desc=desc, q=fast.m1.ik.q[0],
+                                           title=f"{name}: reference circle"))
 
     for name, label in (("3rus-li-xu", "Li & Xu 2005"), ("3rus-staicu", "Staicu 2003")):
         desc = load_robot(name)

@@ -43,7 +43,11 @@ def _save(fig, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     # Figure.savefig renders PNG with the Agg canvas whatever MPLBACKEND says.
-    fig.savefig(path, format="png")
+    # Tick labels can widen after the constrained layout has run (a new tick
+    # like "−10.0" appears at the final size): aligned labels plus a tight
+    # bounding box keep every label inside the image.
+    fig.align_ylabels()
+    fig.savefig(path, format="png", bbox_inches="tight", pad_inches=0.08)
     return path
 
 

@@ -415,3 +415,55 @@ def mixed_matrices_single(desc, model: int, q, dq):
     """(M̄, C̄, ḡ, R, s, ṡ, ok, cond_active, cond_passive) for one state (q, q̇ of shape (3,))."""
     return kernel(packed(desc), int(model), np.ascontiguousarray(q, dtype=float),
                   np.ascontiguousarray(dq, dtype=float))
+
+
+@njit(cache=True)
+def _leg_ik(rus, R, r, L1, L, alpha, P):
+    """Closed-form joint of one leg (same branches as kinematics.rus/pus.leg_ik); (q, margin)."""
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    ex = ca * P[0] + sa * P[1] + r - R          # e = D' − (R, 0, 0) in the leg frame
+    ey = -sa * P[0] + ca * P[1]
+    ez = P[2]
+    if rus:
+        rho = math.hypot(ex, ez)
+        k = (ex * ex + ey * ey + ez * ez + L1 * L1 - L * L) / (2.0 * L1)
+        if rho == 0.0:
+            return 0.0, -1.0
+        ratio = k / rho
+        q = -math.atan2(ez, ex) - math.acos(min(1.0, max(-1.0, ratio)))
+        q = (q + math.pi) % (2.0 * math.pi) - math.pi
+        return q, 1.0 - abs(ratio)
+    h2 = L * L - ex * ex - ey * ey
+    return -ez - math.sqrt(max(h2, 0.0)), h2 / (L * L)
+
+
+@njit(cache=True)
+def inverse_dynamics_single(p, model, P, dP, ddP):
+    """(τ, q, q̇, q̈, margin, cond_active, cond_passive) of one platform sample.
+
+    IK in closed form, rates by (3.4)/(3.6) in the minimal form, then
+    τ = M̄ q̈ + C̄ q̇ + ḡ (4.12) — equal to (3.29) at an exact state.
+    """
+    rus = p[0] > 0.5
+    R, r, L1, L = p[1], p[2], p[3], p[4]
+    q = np.zeros(3)
+    margin = 1.0
+    for i in range(3):
+        q[i], m = _leg_ik(rus, R, r, L1, L, p[9 + i], P)
+        margin = min(margin, m)
+    dq = np.zeros(3)
+    ddq = np.zeros(3)
+    for i in range(3):
+        ca, sa = math.cos(p[9 + i]), math.sin(p[9 + i])
+        b0, b1, b2 = _elbow(rus, R, L1, q[i])
+        Bb = np.array([ca * (b0[0] - r) - sa * b0[1], sa * (b0[0] - r) + ca * b0[1], b0[2]])
+        dBb = np.array([ca * b1[0] - sa * b1[1], sa * b1[0] + ca * b1[1], b1[2]])
+        ddBb = np.array([ca * b2[0] - sa * b2[1], sa * b2[0] + ca * b2[1], b2[2]])
+        w = P - Bb
+        den = _dot(w, dBb)
+        dq[i] = _dot(w, dP) / den
+        dw = dP - dBb * dq[i]
+        ddq[i] = (_dot(w, ddP) + _dot(dw, dw) - _dot(w, ddBb) * dq[i] * dq[i]) / den
+    Mb, Cb, gb, Rm, s, ds, ok, cact, cpas = kernel(p, model, q, dq)
+    tau = _mv(Mb, ddq) + _mv(Cb, dq) + gb
+    return tau, q, dq, ddq, margin if ok else -1.0, cact, cpas

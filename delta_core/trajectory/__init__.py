@@ -19,7 +19,8 @@ from .smoothing import spline_derivatives, noise_estimate  # noqa: F401
 
 __all__ = [
     "Circle", "Dwell", "Ellipse", "Harmonic", "Helix", "Line", "PointToPoint", "Sequence",
-    "PickAndPlace", "LimitedMove", "QuinticScaling", "Trajectory", "sample", "reference",
-    "reference_period", "fallback_circle", "read_csv", "write_csv", "TrajectoryFileError",
-    "spline_derivatives", "default_duration",
+    "default_duration", "plane_basis", "LimitedMove", "QuinticScaling", "smoothstep5",
+    "PickAndPlace", "STANDARD_HEIGHT_M", "STANDARD_WIDTH_M", "reference", "reference_period",
+    "fallback_circle", "largest_circle_radius", "Trajectory", "sample", "read_csv", "write_csv",
+    "TrajectoryFileError", "COLUMNS", "spline_derivatives", "noise_estimate",
 ]

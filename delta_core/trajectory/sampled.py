@@ -84,13 +84,16 @@ def sample(path, duration: float | None = None, rate_hz: float = 1000.0, t0: flo
     Both ends are included: the last sample is at t0 + duration whenever
     duration · rate_hz is an integer (otherwise at the nearest grid time).
     t_k is computed as k / rate_hz, not by accumulation, so it carries no
-    drift.  ``duration`` defaults to the path's own duration, else to one
-    period of a periodic path.
+    drift.  ``duration`` defaults to one period of a periodic path, or to a
+    finite path's own duration rounded UP to the grid (N = ⌈duration ·
+    rate_hz⌉ + 1), so that its final rest point is always sampled.
     """
+    round_up = False
     if duration is None:
         duration = default_duration(path)
         if duration is None:
             raise InputError("duration", "is required: the path has neither a duration nor a period")
+        round_up = path.duration is not None
     for name, v in (("duration", duration), ("rate_hz", rate_hz), ("t0", t0)):
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
             raise InputError(name, f"must be a finite number, got {v!r}")
@@ -98,7 +101,9 @@ def sample(path, duration: float | None = None, rate_hz: float = 1000.0, t0: flo
         raise InputError("duration", f"must be >= 0, got {duration!r}")
     if rate_hz <= 0:
         raise InputError("rate_hz", f"must be > 0, got {rate_hz!r}")
-    n = int(round(duration * rate_hz)) + 1
+    steps = duration * rate_hz
+    # the 1e-9 keeps an exact grid multiple, formed with rounding error, from gaining a sample
+    n = (math.ceil(steps - 1e-9) if round_up else int(round(steps))) + 1
     if n > 50_000_000:
         raise InputError("duration", f"× rate gives {n} samples; more than 5e7 is refused")
     t = t0 + np.arange(n) / float(rate_hz)
