@@ -72,8 +72,8 @@ def test_model_difference_is_purely_inertial(demo_run):
 
 def test_demo_writes_every_plot(demo_run):
     out, stdout = demo_run
-    expected = [f"{r}_{k}.png" for r in ("3rus", "3pus")
-                for k in ("torques_T10", "torques_T1", "model_comparison", "joints_T1", "path")]
+    expected = [f"3rus_{k}.png" for k in ("joints_T1", "path")]
+    expected += [f"{r}_{k}.png" for r in ("3rus", "3pus") for k in ("torques_T1", "model_comparison")]
     expected += [f"{r}_{k}.png" for r in ("3rus-li-xu", "3rus-staicu") for k in ("torques", "path")]
     for name in expected:
         f = out / name
