@@ -29,6 +29,12 @@ def test_sample_count_grid_and_both_ends():
 def test_sample_defaults_to_the_paths_duration_or_period():
     assert len(sample(Line((0, 0, -0.7), (0.1, 0, -0.7), 0.25), rate_hz=100)) == 26
     assert sample(reference("3rus-staicu"), rate_hz=10).t[-1] == 6.0
+    # a finite path's own duration is rounded up to the grid: its final rest point is sampled
+    line = Line((0, 0, -0.7), (0.1, 0, -0.7), 0.2549)
+    tr = sample(line, rate_hz=100)
+    assert len(tr) == 27 and tr.t[-1] == 0.26
+    np.testing.assert_array_equal(tr.P[-1], line.p1)
+    assert len(sample(line, 0.2549, 100.0)) == 26  # an explicit duration follows the rounding rule
 
 
 @pytest.mark.parametrize("kw, match", [
