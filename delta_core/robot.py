@@ -102,7 +102,11 @@ class RobotDescription:
     notes: str = ""
 
     def __post_init__(self):
-        src = self.name
+        src = self.name if isinstance(self.name, str) else None
+        if not (isinstance(self.name, str) and self.name.strip()):
+            raise DescriptionError("name", f"must be a non-empty string, got {self.name!r}")
+        if not isinstance(self.notes, str):
+            raise DescriptionError("notes", f"must be a string, got {self.notes!r}", src)
         if self.family not in FAMILIES:
             raise DescriptionError("family", f"must be one of {FAMILIES}, got {self.family!r}", src)
         pos = ["R", "r", "L2"] + (["L1"] if self.family == "rus" else [])
@@ -134,6 +138,8 @@ class RobotDescription:
                 raise DescriptionError(n, f"must be a number > 1, got {v!r}", src)
         if isinstance(self.drive, Mapping):
             object.__setattr__(self, "drive", _drive_from(self.drive, src))
+        elif not isinstance(self.drive, Drive):
+            raise DescriptionError("drive", f"must be a mapping of drive fields, got {self.drive!r}", src)
         # A description whose home pose is unreachable is useless: refuse it now.
         from .kinematics import check_pose  # local: kinematics imports this module
         from .errors import KinematicsError

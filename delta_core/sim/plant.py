@@ -95,9 +95,9 @@ class Plant:
     def exact_and_perturbed(cls, desc, scale: float = 1.2, **kw) -> "Plant":
         """Two robots in lock-step: row 0 exact, row 1 perturbed (for side-by-side runs)."""
         d = spec_disturbance(desc)
-        rows = np.zeros((2, 12))
 
         def both(t):
+            rows = np.zeros((2, 12))   # a fresh array per call: callers may keep several
             rows[1] = d(t)
             return rows
 

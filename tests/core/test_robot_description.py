@@ -174,9 +174,6 @@ def test_missing_file_or_unknown_preset_name():
     assert ei.value.field == "robot" and "no-such-robot" in str(ei.value)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: RobotDescription.__post_init__ converts `drive` only when it is a "
-                   "Mapping and never checks it otherwise: `drive: 5` or `drive: null` in a YAML file is accepted "
-                   "and desc.drive is then an int/None (AttributeError later, in whatever reads the drive)")
 @pytest.mark.parametrize("value", [5, None, "fast", [1, 2]])
 def test_drive_must_be_a_mapping(tmp_path, value):
     with pytest.raises(DescriptionError) as ei:
@@ -184,8 +181,6 @@ def test_drive_must_be_a_mapping(tmp_path, value):
     assert ei.value.field.startswith("drive")
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: RobotDescription does not validate `name` (and `notes`): "
-                   "`name: 7` or `name: null` is accepted, so desc.name is not a string")
 @pytest.mark.parametrize("value", [7, None, ["a"]])
 def test_name_must_be_a_string(tmp_path, value):
     with pytest.raises(DescriptionError) as ei:
