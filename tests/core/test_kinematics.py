@@ -523,3 +523,19 @@ def test_conditioning_is_finite_and_at_least_one_at_accepted_poses(robots, name)
     ik = inverse_kinematics(d, reachable_points(d, 100, seed=6))
     assert np.all(ik.cond_active >= 1.0 - 1e-12) and np.all(ik.cond_active <= d.max_cond_active)
     assert np.all(ik.cond_passive >= 1.0 - 1e-12) and np.all(ik.cond_passive <= d.max_cond_passive)
+
+
+def test_check_pose_sample_offset(robots):
+    """Chunked callers pass the chunk's first index: the error names the sample of the whole run."""
+    d = robots["3rus"]
+    P = np.array([[0.0, 0.0, -0.7], [0.0, 0.0, -2.0]])
+    for offset, expected in ((None, 1), (0, 1), (100, 101)):
+        with pytest.raises(UnreachableError) as ei:
+            check_pose(d, P, offset)
+        assert ei.value.sample == expected
+    with pytest.raises(UnreachableError) as ei:
+        check_pose(d, P[1])
+    assert ei.value.sample is None
+    with pytest.raises(UnreachableError) as ei:
+        check_pose(d, P[1], 5)
+    assert ei.value.sample == 5
