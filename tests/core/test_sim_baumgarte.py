@@ -30,7 +30,7 @@ from delta_core.sim.baumgarte import simulate as simulate_literal
 DT = 1e-3
 DURATION = 0.1
 P0 = (0.31, -0.01, -0.695)          # SPEC §4.3 start point of the 3RUS
-AGREE_M = 1e-8                      # platform, literal (rtol 1e-8) vs Plant (RK4 at 1 kHz, ~1e-10 itself)
+AGREE_M = 1e-8                      # platform, literal (rtol 1e-7) vs Plant (RK4 at 1 kHz, ~1e-10 itself)
 AGREE_RAD = 1e-8
 
 
@@ -69,9 +69,9 @@ def _replay(literal, res):
 
 
 CASES = {
-    "exact model 1": (lambda d: Plant(d), lambda d: BaumgartePlant(d, rtol=1e-8, atol=1e-10)),
-    "perturbed model 1": (lambda d: Plant.perturbed(d), lambda d: BaumgartePlant.perturbed(d, rtol=1e-8, atol=1e-10)),
-    "exact model 2": (lambda d: Plant(d, model=2), lambda d: BaumgartePlant(d, model=2, rtol=1e-8, atol=1e-10)),
+    "exact model 1": (lambda d: Plant(d), lambda d: BaumgartePlant(d, rtol=1e-7, atol=1e-9)),
+    "perturbed model 1": (lambda d: Plant.perturbed(d), lambda d: BaumgartePlant.perturbed(d, rtol=1e-7, atol=1e-9)),
+    "exact model 2": (lambda d: Plant(d, model=2), lambda d: BaumgartePlant(d, model=2, rtol=1e-7, atol=1e-9)),
 }
 
 
@@ -98,7 +98,7 @@ def test_literal_and_minimal_plants_agree_on_the_same_torque_history(desc, case)
                                                (ALPHA_PERTURBED, BETA_PERTURBED, 0.1, 20)])
 def test_constraint_violation_decays_by_baumgartes_law(desc, alpha, beta, t_end, n):
     """f̈ + 2αḟ + β²f = 0 for every row: compare f(t) with the analytic solution."""
-    literal = BaumgartePlant(desc, alpha=alpha, beta=beta, rtol=1e-10, atol=1e-13)
+    literal = BaumgartePlant(desc, alpha=alpha, beta=beta, rtol=1e-9, atol=1e-12)
     st = literal.initial_state(P0)
     s0 = st.s.copy()
     s0[9] += 1e-4                    # shift the platform: every leg's f_x row is violated
@@ -125,7 +125,7 @@ def test_constraint_violation_decays_by_baumgartes_law(desc, alpha, beta, t_end,
 def test_literal_closed_loop_harness_matches_the_lead_harness(desc):
     res = _run(desc, Plant(desc), 0.03)
     lit = simulate_literal(desc, make_controller("pd", desc, 1, "text"), Circle(), 0.03, 1.0 / DT,
-                           P0=P0, plant=BaumgartePlant(desc, rtol=1e-8, atol=1e-10))
+                           P0=P0, plant=BaumgartePlant(desc, rtol=1e-7, atol=1e-9))
     assert lit.t.shape == res.t.shape and lit.x.shape == res.x.shape and lit.tau.shape == res.tau.shape
     assert np.abs(lit.x - res.x).max() <= AGREE_M
     assert np.abs(lit.tau - res.tau).max() <= 1e-5          # N·m: torques from states 1e-8 apart
