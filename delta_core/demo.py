@@ -19,6 +19,7 @@ few seconds (most of it rendering the PNGs).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -104,11 +105,22 @@ def inertial_scaling(slow: Scenario, fast: Scenario) -> float:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m delta_core.demo", description=__doc__.split("\n\n")[0])
+    from .cli import _positive
+    from .errors import DeltaError
+
+    prog = "python -m delta_core.demo"
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="out", help="directory for the PNG plots (default: out/)")
-    ap.add_argument("--rate", type=float, default=1000.0, help="sampling rate [Hz] (default 1000)")
+    ap.add_argument("--rate", type=_positive, default=1000.0, help="sampling rate [Hz] (default 1000)")
     args = ap.parse_args(argv)
-    return run(Path(args.out), args.rate)
+    try:
+        return run(Path(args.out), args.rate)
+    except BrokenPipeError:  # `... | head`
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except (DeltaError, OSError) as exc:  # e.g. an unwritable --out: one line, status 2
+        print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
 
 
 def run(out: Path, rate_hz: float = 1000.0, stream=None) -> int:
