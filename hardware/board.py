@@ -328,7 +328,7 @@ class Board:
 
     def __init__(self, port: str, config: BoardConfig, *, robot=None, baudrate: int = 115200,
                  heartbeat_s: float = 0.04, horizon_s: float = 0.4, urgent_s: float = 0.25,
-                 start_delay_s: float = 0.2, lost_timeout_s: float = 0.3, max_frame_payload: int = 160):
+                 start_delay_s: float = 0.2, lost_timeout_s: float = 1.0, max_frame_payload: int = 160):
         self.port = port
         self.config = config
         self.robot = robot

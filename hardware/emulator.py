@@ -104,6 +104,8 @@ class BoardCore:
         self.position_read = False
         self.watchdog_ticks = int(0.15 * clock_hz)
         self.last_rx = 0
+        self.fault_log = []             # (tick, fault name, axis, tick of the last frame)
+        self.on_fault = None
 
     # ------------------------------------------------------------ views
     @property
@@ -132,6 +134,9 @@ class BoardCore:
     def raise_fault(self, code: Fault, axis: int, now: int) -> None:
         if self.fault == Fault.NONE:
             self.fault, self.fault_axis, self.fault_tick = Fault(code), axis, now
+            self.fault_log.append((now, Fault(code).name, axis, self.last_rx))
+            if self.on_fault is not None:
+                self.on_fault(now, Fault(code), axis)
         self.position_read = False
         if code == Fault.ESTOP:
             for a in self.axes:
@@ -443,7 +448,7 @@ class Emulator:
     def __init__(self, *, clock_hz: int = 10_000_000, queue_capacity: int = 128, baud: float = 115200,
                  byte_error_rate: float = 0.0, drop_rate: float = 0.0, reply_latency_s: float = 0.0,
                  clock_ppm: float = 0.0, seed: int = 0, initial_positions=(0, 0, 0), robot=None,
-                 drop_steps_over_torque: bool = False, loop_period_s: float = 0.002):
+                 drop_steps_over_torque: bool = False, loop_period_s: float = 0.002, verbose: bool = False):
         for name, v in (("byte_error_rate", byte_error_rate), ("drop_rate", drop_rate)):
             if not (isinstance(v, (int, float)) and 0.0 <= v < 1.0):
                 raise ConfigError(name, f"must be a probability in [0, 1), got {v!r}")
@@ -454,6 +459,8 @@ class Emulator:
         self.clock_hz = clock_hz
         self.baud = float(baud)
         self.core = BoardCore(clock_hz, queue_capacity, initial_positions)
+        if verbose:
+            self.core.on_fault = self._print_fault
         rng = np.random.default_rng(seed)
         self.rx = _Wire(baud, rng)          # host -> board
         self.tx = _Wire(baud, rng)          # board -> host
@@ -515,6 +522,14 @@ class Emulator:
 
     def __exit__(self, *exc):
         self.stop()
+
+    def _print_fault(self, tick, code, axis):
+        import sys
+        f = self.clock_hz
+        ax = f" axis {axis + 1}" if axis >= 0 else ""
+        sys.stderr.write(f"emulator: fault {code.name}{ax} at t={tick / f:.4f} s, last frame "
+                         f"{(tick - self.core.last_rx) / f * 1e3:.1f} ms earlier\n")
+        sys.stderr.flush()
 
     # ------------------------------------------------------------ fault injection
     def disconnect(self, duration_s: float) -> None:

@@ -94,7 +94,7 @@ def _newton(cr, s, lo, hi, sgn, tol=1e-9, max_iter=100):
         ha = np.where(below, ha, ss)
         step = f / np.where(fp != 0, fp, np.inf)
         new = ss - step
-        done = (np.abs(step) <= tol) | (ha - la <= 1e-15)
+        done = ((np.abs(step) <= tol) & (fp != 0)) | (ha - la <= 1e-15)
         bad = (fp == 0) | (new < la) | (new > ha)
         new = np.where(bad & ~done, 0.5 * (la + ha), new)
         if idx is None:
@@ -178,6 +178,8 @@ def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float) 
         s[bad] = _newton(cr[:, bad], np.clip(s[bad], lo[bad], hi[bad]), lo[bad].copy(),
                          hi[bad].copy(), sgn[bad])
     times = t_knots[piece[rep]] + s * h[piece[rep]]
+    if times.size > 1 and np.diff(times).min() < 0:   # would be a solver bug: never send it
+        raise ArithmeticError("step times out of order: crossing solver failed")
     return IdealSteps(times, sgn.astype(np.int8), float(xa[0]), float(xb[-1]),
                       float(ext_x[kmin]), float(ext_x[kmax]), float(ext_t[kmin]), float(ext_t[kmax]))
 

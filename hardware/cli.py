@@ -1,0 +1,296 @@
+"""``delta-hw``: the PC <-> Main board link from the command line.
+
+    delta-hw emulate [--robot NAME] [--byte-error-rate P] [--drop-rate P] --json
+    delta-hw info    --port DEV [--json]
+    delta-hw status  --port DEV [--robot NAME] [--json]
+    delta-hw home    --port DEV --robot NAME [--joints Q1 Q2 Q3] [--json]
+    delta-hw move    --port DEV --joints Q1 Q2 Q3 --time S [--robot NAME] [--time-scale] [--json]
+    delta-hw run     --port DEV --robot NAME --trajectory JOINT.csv [--time-scale] [--json]
+    delta-hw clear   --port DEV [--json]
+
+Errors: exit status 2 and one line on stderr, no traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+import warnings
+
+import numpy as np
+
+from delta_core.errors import DeltaError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit status 2
+        sys.stderr.write(f"delta-hw: error: {message}\n")
+        raise SystemExit(2)
+
+
+def _prob(s):
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{s}' is not a number") from None
+    if not 0.0 <= v < 1.0:
+        raise argparse.ArgumentTypeError(f"{v} is not a probability in [0, 1)")
+    return v
+
+
+def _pos(s):
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{s}' is not a number") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"{v} must be a positive number")
+    return v
+
+
+def _finite(s):
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{s}' is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{v} must be finite")
+    return v
+
+
+def build_parser():
+    p = _Parser(prog="delta-hw", description="PC <-> Main board link: emulator, status, motion")
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+
+    e = sub.add_parser("emulate", help="run a board emulator on a pseudo-terminal until interrupted")
+    e.add_argument("--robot", default=None, help="preset or YAML: start at its home pose, torque model")
+    e.add_argument("--byte-error-rate", type=_prob, default=0.0, help="probability a byte is corrupted")
+    e.add_argument("--drop-rate", type=_prob, default=0.0, help="probability a byte is dropped")
+    e.add_argument("--latency-ms", type=float, default=0.0, help="extra latency of the replies")
+    e.add_argument("--drop-steps-over-torque", action="store_true",
+                   help="motors skip pulses where the demanded torque exceeds the budget (needs --robot)")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--verbose", action="store_true", help="report faults on stderr")
+    e.add_argument("--json", action="store_true")
+
+    def port(sp):
+        sp.add_argument("--port", required=True, help="serial device or the emulator's /dev/pts/N")
+        sp.add_argument("--baud", type=int, default=115200)
+        sp.add_argument("--json", action="store_true")
+
+    port(sub.add_parser("info", help="identify the board"))
+    s = sub.add_parser("status", help="positions, queue depth, faults, link counters")
+    port(s)
+    s.add_argument("--robot", default=None, help="to report positions in joint units too")
+    h = sub.add_parser("home", help="declare the current position (default: the robot's home pose)")
+    port(h)
+    h.add_argument("--robot", default="3rus")
+    h.add_argument("--joints", nargs=3, type=_finite, metavar=("Q1", "Q2", "Q3"))
+    c = sub.add_parser("clear", help="read the position back and clear a latched fault")
+    port(c)
+    m = sub.add_parser("move", help="rest-to-rest move to joint positions")
+    port(m)
+    m.add_argument("--robot", default="3rus")
+    m.add_argument("--joints", nargs=3, type=_finite, required=True, metavar=("Q1", "Q2", "Q3"))
+    m.add_argument("--time", type=_pos, required=True, help="move time in s")
+    m.add_argument("--time-scale", action="store_true", help="slow down (with a warning) instead of refusing")
+    r = sub.add_parser("run", help="stream a joint trajectory CSV (t,q1,q2,q3[,dq..,ddq..])")
+    port(r)
+    r.add_argument("--robot", required=True)
+    r.add_argument("--trajectory", required=True)
+    r.add_argument("--time-scale", action="store_true", help="slow down (with a warning) instead of refusing")
+    for sp in (m, r):
+        sp.add_argument("--max-step-rate", type=_pos, default=None, help="override the axes' max step rate (Hz)")
+        sp.add_argument("--watchdog", type=_pos, default=0.15, help="board watchdog timeout in s")
+    return p
+
+
+def _out(args, data: dict, text: str) -> None:
+    if args.json:
+        print(json.dumps(data, default=_jsonable), flush=True)
+    else:
+        print(text, flush=True)
+
+
+def _jsonable(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _robot(name):
+    from delta_core.robot import load_robot
+    return load_robot(name)
+
+
+def _board(args, robot=None, **axis_overrides):
+    from hardware.axis import BoardConfig
+    from hardware.board import Board
+    if robot is not None:
+        cfg = BoardConfig.from_description(robot, watchdog_s=getattr(args, "watchdog", 0.15), **axis_overrides)
+    else:
+        cfg = BoardConfig()
+    b = Board(args.port, cfg, robot=robot, baudrate=args.baud)
+    b.open()
+    return b
+
+
+def _status_dict(b, st) -> dict:
+    d = b.diagnostics()
+    return dict(positions_steps=list(st.positions_steps),
+                positions=list(st.positions) if b.robot is not None else None,
+                queue_depth=list(st.queue_depth),
+                faults=[] if st.fault == "NONE" else [st.fault],
+                fault_axis=None if st.fault_axis is None else st.fault_axis + 1,
+                moving=st.moving, enabled=list(st.enabled),
+                steps_executed=list(st.steps_executed),
+                retransmits=st.board_rx_duplicates, rejected_bytes=st.board_rx_rejected_bytes,
+                board_tx_resent=st.board_tx_resent,
+                host_retransmits=d["retransmits"], host_rejected_bytes=d["rejected_bytes"],
+                watchdog_ms=st.watchdog_ms)
+
+
+def cmd_emulate(args):
+    from hardware.emulator import Emulator, run_forever
+    robot = initial = None
+    if args.robot is not None:
+        from delta_core.kinematics import inverse_kinematics
+        from hardware.axis import BoardConfig
+        robot = _robot(args.robot)
+        q = inverse_kinematics(robot, np.asarray(robot.home, float)).q
+        initial = np.floor(BoardConfig.from_description(robot).to_steps(q) + 0.5).astype(int).tolist()
+    if args.drop_steps_over_torque and robot is None:
+        raise DeltaError("--drop-steps-over-torque needs --robot")
+    emu = Emulator(byte_error_rate=args.byte_error_rate, drop_rate=args.drop_rate,
+                   reply_latency_s=args.latency_ms / 1000.0, seed=args.seed,
+                   initial_positions=initial or (0, 0, 0), robot=robot,
+                   drop_steps_over_torque=args.drop_steps_over_torque, verbose=args.verbose)
+    port = emu.open()
+    _out(args, {"port": port}, f"emulator on {port} (Ctrl-C to stop)")
+
+    def _term(signum, frame):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, _term)
+    try:
+        run_forever(emu)
+    except KeyboardInterrupt:
+        pass
+    return 0
+
+
+def cmd_info(args):
+    b = _board(args)
+    try:
+        i = b.identity
+        data = dict(port=args.port, protocol_version=i.version, axes=i.axes, capabilities=i.capabilities,
+                    clock_hz=i.clock_hz, queue_capacity=i.queue_capacity, frac_bits=i.frac_bits,
+                    firmware=i.firmware)
+        _out(args, data, f"{i.firmware} on {args.port}: protocol {i.version}, {i.axes} axes, "
+                         f"clock {i.clock_hz} Hz, queue {i.queue_capacity} segments/axis")
+    finally:
+        b.close()
+    return 0
+
+
+def cmd_status(args):
+    robot = _robot(args.robot) if args.robot else None
+    b = _board(args, robot)
+    try:
+        st = b.status()
+        data = _status_dict(b, st)
+        _out(args, data, f"positions {list(st.positions_steps)} steps, queue {list(st.queue_depth)}, "
+                         f"fault {st.fault}, moving {st.moving}")
+    finally:
+        b.close()
+    return 0
+
+
+def cmd_home(args):
+    robot = _robot(args.robot)
+    b = _board(args, robot)
+    try:
+        b.configure()
+        st = b.home(q=args.joints)
+        _out(args, _status_dict(b, st), f"position set to {list(st.positions_steps)} steps")
+    finally:
+        b.close()
+    return 0
+
+
+def cmd_clear(args):
+    b = _board(args)
+    try:
+        st = b.clear_fault()
+        _out(args, _status_dict(b, st), f"fault cleared; positions {list(st.positions_steps)} steps")
+    finally:
+        b.close()
+    return 0
+
+
+def _overrides(args):
+    return {} if args.max_step_rate is None else {"max_step_rate_hz": args.max_step_rate}
+
+
+def _motion(args, traj_fn):
+    from hardware.planner import TimeScaledWarning
+    robot = _robot(args.robot)
+    b = _board(args, robot, **_overrides(args))
+    try:
+        b.configure()
+        b.activate()
+        traj = traj_fn(b)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", TimeScaledWarning)
+            rep = b.run(traj, time_scale=args.time_scale)
+        for w in caught:
+            sys.stderr.write(f"delta-hw: warning: {w.message}\n")
+        data = rep.to_dict()
+        _out(args, data, f"done: {list(rep.steps_executed)} steps executed of {list(rep.steps_commanded)} "
+                         f"commanded, max step-time error {rep.max_step_time_error_us:.1f} µs early, "
+                         f"link {100 * rep.link_utilisation:.1f}% of {args.baud} baud, "
+                         f"{rep.retransmits} retransmits")
+    finally:
+        b.close()
+    return 0
+
+
+def cmd_move(args):
+    from hardware.joint_trajectory import JointTrajectory
+
+    def traj(b):
+        st = b.status()
+        q0 = b.config.to_joint(st.positions_steps)
+        return JointTrajectory.min_jerk(q0, np.asarray(args.joints, float), args.time)
+    return _motion(args, traj)
+
+
+def cmd_run(args):
+    from hardware.joint_trajectory import JointTrajectory
+    traj = JointTrajectory.from_csv(args.trajectory)
+    return _motion(args, lambda b: traj)
+
+
+COMMANDS = dict(emulate=cmd_emulate, info=cmd_info, status=cmd_status, home=cmd_home, clear=cmd_clear,
+                move=cmd_move, run=cmd_run)
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.cmd](args)
+    except (DeltaError, OSError) as exc:
+        msg = " ".join(str(exc).split())
+        sys.stderr.write(f"delta-hw: error: {msg}\n")
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
