@@ -224,9 +224,22 @@ def cmd_fk(args) -> int:
 def _require(args, name, path_kind):
     v = getattr(args, name)
     if v is None:
-        flag = "--" + {"p_from": "from", "p_to": "to"}.get(name, name)
+        flag = _FLAG.get(name, "--" + name)
         raise UsageError(f"--path {path_kind} needs {flag}")
     return v
+
+
+# Which path options each --path kind reads; any other one given is refused
+# (a --radius silently ignored by --path line is a mistake worth reporting).
+PATH_OPTIONS = {
+    "reference": {"period"},
+    "circle": {"center", "radius", "period"},
+    "helix": {"center", "radius", "period", "pitch"},
+    "line": {"p_from", "p_to"},
+    "p2p": {"p_from", "p_to", "vmax", "amax"},
+    "pick-and-place": {"vmax", "amax"},
+}
+_FLAG = {"p_from": "--from", "p_to": "--to"}
 
 
 def _make_path(desc, args):
@@ -234,6 +247,9 @@ def _make_path(desc, args):
     from . import trajectory as tr
 
     kind = args.path
+    for opt in ("center", "radius", "pitch", "p_from", "p_to", "vmax", "amax", "period"):
+        if getattr(args, opt) is not None and opt not in PATH_OPTIONS[kind]:
+            raise UsageError(f"{_FLAG.get(opt, '--' + opt)} does not apply to --path {kind}")
     home = np.asarray(desc.home, dtype=float)
     center = np.asarray(args.center, dtype=float) if args.center is not None else home
     if kind == "reference":

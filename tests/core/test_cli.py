@@ -318,6 +318,10 @@ ERROR_CASES = {
                                "--out", "{d}/c.csv"), "--radius"),
     "circle out of reach": (("trajectory", "--robot", "3rus", "--path", "circle", "--radius", 1.5,
                              "--period", 1, "--out", "{d}/c.csv"), "sample"),
+    "option of another path": (("trajectory", "--robot", "3rus", "--path", "line", "--to", 0, 0, -0.8,
+                                "--radius", 0.1, "--duration", 1, "--out", "{d}/c.csv"), "does not apply"),
+    "line without duration": (("trajectory", "--robot", "3rus", "--path", "line", "--to", 0, 0, -0.8,
+                               "--out", "{d}/c.csv"), "--duration"),
     "negative rate": (("trajectory", "--robot", "3rus", "--path", "reference", "--rate", -5,
                        "--out", "{d}/c.csv"), "> 0"),
 }
