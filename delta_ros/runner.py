@@ -34,6 +34,8 @@ from pathlib import Path
 
 from delta_core.errors import DeltaError
 
+from . import diagnostics as dg
+
 MODES = ("sim", "emulated", "hardware")
 
 
@@ -60,6 +62,8 @@ class RunOptions:
     t_from_s: float = 1.0
     start: tuple | None = None
     plot: str | None = None
+    # the board link keeps real-time heartbeats: by default the bridge gets its own process
+    bridge_process: bool = True
     timeout_s: float = 0.0          # wall-time limit; 0 = automatic
     status: bool = True
 
@@ -111,9 +115,42 @@ def node_parameters(opts: RunOptions) -> dict:
             sim["initial_position"] = [float(x) for x in opts.start]
         params["simulator"] = sim
     if opts.mode in ("emulated", "hardware"):
-        params["stepper_bridge"] = dict(robot=opts.robot, use_sim_time=sim_time,
+        # the board runs in real time whatever the pipeline's clock; the emulator (or a
+        # robot put at home by hand) starts at the home pose
+        params["stepper_bridge"] = dict(robot=opts.robot, autostart=True,
+                                        home_on_activate=opts.mode == "emulated",
                                         **({"port": opts.port} if opts.port else {}))
     return params
+
+
+def bridge_remap(opts: RunOptions) -> list:
+    """With a simulator, the bridge's joint_states go to /stepper/joint_states (no clash)."""
+    return ["-r", "joint_states:=/stepper/joint_states"] if opts.mode == "emulated" else []
+
+
+class _EmulatorProcess:
+    """``delta-hw emulate --robot R --json`` as a child process; its first line names the pty."""
+
+    def __init__(self, robot: str):
+        self.proc = subprocess.Popen([sys.executable, "-m", "hardware.cli", "emulate", "--robot", robot,
+                                      "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        line = self.proc.stdout.readline().decode()
+        try:
+            self.port = json.loads(line)["port"]
+        except (ValueError, KeyError):
+            err = self.proc.stderr.read().decode().strip().splitlines()[-1:] if self.proc.poll() is not None \
+                else []
+            self.stop()
+            raise RunError(f"the board emulator did not start: {line.strip() or (err[0] if err else '?')}")
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
 
 
 def _record_topics():
@@ -167,13 +204,14 @@ class _Children:
         self.tmp = tmpdir
         self.procs = {}
 
-    def start(self, name: str) -> None:
+    def start(self, name: str, extra_args=()) -> None:
         import yaml
         f = self.tmp / f"{name}.yaml"
         f.write_text(yaml.safe_dump({"/**": {"ros__parameters": self.params[name]}}))
         log = open(self.tmp / f"{name}.log", "wb")
         self.procs[name] = (subprocess.Popen(
-            [sys.executable, "-m", "delta_ros.cli", "node", name, "--ros-args", "--params-file", str(f)],
+            [sys.executable, "-m", "delta_ros.cli", "node", name, "--ros-args", "--params-file", str(f),
+             *extra_args],
             stdout=log, stderr=subprocess.STDOUT, env=dict(os.environ)), log)
 
     def check(self) -> None:
@@ -227,6 +265,10 @@ def run(opts: RunOptions, context=None) -> RunResult:
     from .nodes.trajectory_generator import TrajectoryGeneratorNode
 
     params = node_parameters(opts)
+    emulator = None
+    if opts.mode == "emulated":
+        emulator = _EmulatorProcess(opts.robot)
+        params["stepper_bridge"]["port"] = emulator.port
     own_context = context is None
     ctx = Context() if own_context else context
     if own_context:
@@ -243,8 +285,9 @@ def run(opts: RunOptions, context=None) -> RunResult:
             from .recording import McapRecorder
             recorder = McapRecorder(monitor, opts.record, _record_topics())
 
-        def add(cls, name):
-            node = cls(context=ctx, parameter_overrides=_overrides(params[name]))
+        def add(cls, name, cli_args=None):
+            node = cls(context=ctx, parameter_overrides=_overrides(params[name]),
+                       cli_args=cli_args)
             nodes.append(node)
             executor.add_node(node)
             return node
@@ -271,10 +314,16 @@ def run(opts: RunOptions, context=None) -> RunResult:
             ctrl = add(ControllerNode, "controller") if "controller" in params else None
         if "stepper_bridge" in params:
             from .nodes.stepper_bridge import StepperBridgeNode
-            if opts.processes:
-                children.start("stepper_bridge")
+            if opts.processes or opts.bridge_process:
+                if children is None:
+                    children = _Children(params, Path(tmp.name))
+                children.start("stepper_bridge", bridge_remap(opts))
             else:
-                bridge = add(StepperBridgeNode, "stepper_bridge")
+                bridge = add(StepperBridgeNode, "stepper_bridge",
+                             ["--ros-args", *bridge_remap(opts)] if bridge_remap(opts) else None)
+                if not bridge.active:
+                    raise RunError(f"the stepper bridge could not open the board on "
+                                   f"{params['stepper_bridge'].get('port')}: see the log above")
         # the joint trajectory must be in place before the plant starts (lock step)
         spin_until(lambda: monitor.joint_trajectories, 60.0, "the joint trajectory")
         if "controller" in params:
@@ -286,17 +335,25 @@ def run(opts: RunOptions, context=None) -> RunResult:
             else:
                 spin_until(lambda: bool(ctrl._segments), 30.0, "the controller to take the trajectory")
                 sim = add(SimulatorNode, "simulator")
-        if bridge is not None:
-            bridge.follow_latest()
         wall0 = time.perf_counter()
         expected = opts.duration_s
         limit = opts.timeout_s or (expected * 4 + 60.0 if opts.clock == "wall" else 600.0 + 20 * expected)
 
+        def bridge_done():
+            if bridge is not None:
+                return bridge.finished()
+            st = monitor.diagnostics.get("/stepper_bridge")
+            if st is None:
+                return False
+            v = dg.values_of(st)
+            return v.get("streaming") == "False" and (int(v.get("trajectories", 0)) > 0
+                                                      or int(v.get("refused", 0)) > 0)
+
         def finished():
             if sim is not None:
                 return sim.done
-            if bridge is not None and "simulator" not in params:
-                return bridge.finished()
+            if "simulator" not in params:
+                return bridge_done()
             return monitor.last_time_s >= expected - 1e-9 and monitor.origin_ns is not None
 
         while not finished():
@@ -313,11 +370,15 @@ def run(opts: RunOptions, context=None) -> RunResult:
             status.show(f"t = {t:7.3f}/{expected:g} s  cycles {n}  {n / el if el > 0 else 0:7.0f}/s  "
                         f"wall {el:6.1f} s" + (f"  joint error {e:.2e}" if e is not None else ""))
         wall = time.perf_counter() - wall0
-        if bridge is not None:
-            spin_until(bridge.finished, 60.0 + expected, "the stepper bridge to finish")
+        if "stepper_bridge" in params:
+            spin_until(bridge_done, 60.0 + 2 * expected, "the stepper bridge to finish")
+            if children is not None:       # one more diagnostics round with the final counts
+                n0 = id(monitor.diagnostics.get("/stepper_bridge"))
+                spin_until(lambda: id(monitor.diagnostics.get("/stepper_bridge")) != n0, 3.0,
+                           "the stepper bridge's final diagnostics")
         # let the last messages (and, from child processes, a final diagnostics round) arrive
         spin_for(executor, 0.3)
-        if children is not None and "simulator" in params:
+        if opts.processes and "simulator" in params:
             try:
                 spin_until(lambda: monitor.diagnostics.get("/simulator") is not None
                            and monitor.diagnostics["/simulator"].message == "done", 3.0,
@@ -336,6 +397,8 @@ def run(opts: RunOptions, context=None) -> RunResult:
             recorder.close()
         if children is not None:
             children.stop()
+        if emulator is not None:
+            emulator.stop()
         for n in nodes:
             executor.remove_node(n)
             n.destroy_node()
@@ -442,6 +505,8 @@ def parse_args(argv) -> tuple:
     p.add_argument("--port")
     p.add_argument("--record")
     p.add_argument("--processes", action="store_true", help="each node in its own process")
+    p.add_argument("--bridge-in-process", action="store_true",
+                   help="run the stepper bridge in this process too (default: its own process)")
     p.add_argument("--path", default="reference")
     p.add_argument("--period", type=float, default=0.0)
     p.add_argument("--from", dest="t_from", type=float, default=1.0)
@@ -456,6 +521,7 @@ def parse_args(argv) -> tuple:
                       rate_hz=a.rate, port=a.port, record=a.record, processes=a.processes,
                       path=a.path, period_s=a.period, t_from_s=getattr(a, "t_from"),
                       start=tuple(a.start) if a.start else None, plot=a.plot, timeout_s=a.timeout,
+                      bridge_process=not a.bridge_in_process,
                       status=not a.quiet)
     return opts, a.json
 
