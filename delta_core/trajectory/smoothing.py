@@ -31,7 +31,9 @@ over-smoothed our circles by orders of magnitude; ``UnivariateSpline``
 (FITPACK, k = 5) is as accurate but its knot search grows quadratically
 (about a minute for 10⁵ samples).
 
-The sixth-difference estimate assumes nearly uniform sampling.  The
+Uniform knots suit nearly uniform sampling; strongly uneven times (gaps
+spanning many knot intervals) are handled (λ is kept where the system stays
+positive definite) but give poor derivatives across the gaps.  The
 estimated derivatives are returned; the positions themselves are kept as
 given (never replaced by the fit).  Where the path itself has a jump in jerk
 (the quintic's ends) no spline follows the acceleration's kink exactly: at
@@ -58,15 +60,29 @@ _DIFF_ORDER = 6
 _LOG_LAMBDA = (-14.0, 14.0)
 
 
-def noise_estimate(y) -> np.ndarray:
-    """σ̂ of white noise on smooth samples, per column, from the sixth differences.
+def noise_estimate(y, t=None) -> np.ndarray:
+    """σ̂ of white noise on smooth samples, per column, from sixth divided differences.
 
-    Median-based (σ̂ = 1.4826 median|Δ⁶y| / √C(12, 6)) so that a few samples
-    where the signal itself is rough (a jerk step) do not pass for noise.
+    Each run of 7 consecutive samples gives d = Σ w_j y_j with the weights of
+    the sixth divided difference, normalised to Σ w_j² = 1: d vanishes for any
+    quintic and has variance σ² for white noise, so σ̂² = mean(d²).  With
+    uniform sampling (or t None) this is mean((Δ⁶y)²) / C(12, 6).
     """
     y = np.asarray(y, dtype=float)
-    d = np.diff(y, _DIFF_ORDER, axis=0)
-    return np.sqrt(np.mean(d * d, axis=0) / comb(2 * _DIFF_ORDER, _DIFF_ORDER))
+    if t is None:
+        d = np.diff(y, _DIFF_ORDER, axis=0)
+        return np.sqrt(np.mean(d * d, axis=0) / comb(2 * _DIFF_ORDER, _DIFF_ORDER))
+    t = np.asarray(t, dtype=float)
+    u = (t - t[0]) / (t[-1] - t[0])            # unit interval: the weights stay in range
+    m = _DIFF_ORDER + 1
+    win = np.lib.stride_tricks.sliding_window_view(u, m)          # (N-6, 7)
+    gaps = win[:, :, None] - win[:, None, :]
+    gaps[:, np.arange(m), np.arange(m)] = 1.0
+    w = 1.0 / np.prod(gaps, axis=2)
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    yw = np.lib.stride_tricks.sliding_window_view(y, m, axis=0)   # (N-6, d, 7)
+    d = np.einsum("nj,ncj->nc", w, yw)
+    return np.sqrt(np.mean(d * d, axis=0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,28 +118,36 @@ def _banded_penalty(n, order):
 
 def _penalised(solve, col, target, lams):
     """Coefficients of the smoothest fit with residual <= target (bisection on log λ)."""
-    lo, hi = _LOG_LAMBDA
-    while True:  # a vanishing λ may leave the system numerically singular: raise the floor
+
+    def attempt(log_lam):
         try:
-            rss, c = solve(col, lo)
-            break
-        except LinAlgError:
-            lo += 2.0
-            if lo > hi:
-                raise InputError("samples", "the times are too unevenly spaced for the spline "
-                                 "(knot intervals without samples)") from None
-    if rss < target:
-        rss_hi, c_hi = solve(col, hi)
-        if rss_hi <= target:
-            lo, c = hi, c_hi
-        else:
-            while hi - lo > 0.02:   # the residual grows monotonically with λ
-                mid = 0.5 * (lo + hi)
-                r_mid, c_mid = solve(col, mid)
-                if r_mid <= target:
-                    lo, c = mid, c_mid
-                else:
-                    hi = mid
+            return solve(col, log_lam)
+        except LinAlgError:  # numerically singular at this λ (gaps in t, or λ swamping the data)
+            return None
+
+    lo, hi = _LOG_LAMBDA
+    low = attempt(lo)
+    while low is None and lo < hi:
+        lo += 2.0
+        low = attempt(lo)
+    high = attempt(hi)
+    while high is None and hi > lo:
+        hi -= 2.0
+        high = attempt(hi)
+    if low is None or high is None:
+        raise InputError("samples", "the times are too unevenly spaced for the smoothing spline "
+                         "(knot intervals without samples)")
+    (rss, c), (rss_hi, c_hi) = low, high
+    if rss_hi <= target:
+        lo, c = hi, c_hi
+    elif rss < target:
+        while hi - lo > 0.02:   # the residual grows monotonically with λ
+            mid = 0.5 * (lo + hi)
+            got = attempt(mid)
+            if got is not None and got[0] <= target:
+                lo, c = mid, got[1]
+            else:
+                hi = mid
     lams[col] = 10.0 ** lo
     return c
 
@@ -145,7 +169,7 @@ def spline_derivatives(t, Y, noise_m=None) -> SplineFit:
     if Y.shape[0] != N:
         raise InputError("positions", f"must have {N} rows to match t, got {Y.shape[0]}")
     if noise_m is None:
-        sigma = noise_estimate(Y)
+        sigma = noise_estimate(Y, t)
     else:
         if not np.isfinite(noise_m) or noise_m < 0:
             raise InputError("noise_m", f"must be a finite number >= 0, got {noise_m!r}")

@@ -252,3 +252,21 @@ def test_missing_and_unreadable_files(tmp_path):
         write_csv(_traj(), tmp_path / "no" / "such" / "dir.csv")
     with pytest.raises(InputError, match="Trajectory"):
         write_csv("not a trajectory", tmp_path / "x.csv")
+
+
+def test_unevenly_sampled_rounded_positions_still_give_good_derivatives():
+    rng = np.random.default_rng(2)
+    t = np.cumsum(rng.uniform(0.8e-3, 1.2e-3, 1000))  # ±20 % jitter around 1 kHz
+    path = reference("3rus")
+    P, dP, ddP = path.evaluate(t)
+    fit = spline_derivatives(t, np.round(P, 6))
+    assert fit.noise_m[:2] == pytest.approx([1e-6 / math.sqrt(12)] * 2, rel=0.15)  # rounding noise q/√12
+    assert np.abs(fit.d1 - dP).max() < 2e-3      # of 1.88 m/s
+    assert np.abs(fit.d2 - ddP).max() < 0.3      # of 11.8 m/s² (measured 0.10)
+
+
+def test_a_gap_in_the_times_does_not_break_the_spline():
+    t = np.r_[np.arange(20) * 1e-3, 10 + np.arange(20) * 1e-3]
+    Y = np.c_[np.sin(t), np.cos(t), np.round(np.sin(3 * t), 6)]
+    fit = spline_derivatives(t, Y)
+    assert np.all(np.isfinite(fit.d1)) and np.all(np.isfinite(fit.d2))
