@@ -25,6 +25,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -380,11 +381,12 @@ def write_columns(path, columns, data, progress: Progress | None = None) -> None
             tmp.unlink()
 
 
-class _IDResult:
-    """The whole-trajectory result in the shape plots expect (tau, model)."""
+@dataclass(frozen=True)
+class _Efforts:
+    """The whole trajectory's efforts in the shape plots read (model, tau)."""
 
-    def __init__(self, model, tau):
-        self.model, self.tau = model, tau
+    model: int
+    tau: np.ndarray
 
 
 def _note(text: str) -> None:
@@ -441,7 +443,7 @@ def cmd_inverse_dynamics(args) -> int:
     if args.plot:
         from .plots import plot_torques
 
-        plot_torques(_IDResult(args.model, tau), traj.t, args.plot, desc=desc,
+        plot_torques(_Efforts(args.model, tau), traj.t, args.plot, desc=desc,
                      title=f"{desc.name}: model {args.model} ({name}), {Path(args.trajectory).name}")
         print(f"plot -> {args.plot}")
     return 0
