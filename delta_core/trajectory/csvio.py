@@ -155,7 +155,8 @@ def read_csv(path, noise_m: float | None = None) -> Trajectory:
     steps = np.diff(t) <= 0.0
     if steps.any():
         k = int(np.argmax(steps)) + 1
-        raise TrajectoryFileError(path, f"time must increase strictly: t = {float(t[k])!r} follows {float(t[k - 1])!r}",
+        raise TrajectoryFileError(path, f"time must increase strictly: t = {float(t[k])!r} follows "
+                                  f"{float(t[k - 1])!r}",
                                   lines[k], k, "t")
     P = cols(POSITION)
     fit = None

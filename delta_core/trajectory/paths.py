@@ -252,7 +252,7 @@ class Harmonic:
 
 @dataclass(frozen=True)
 class Line:
-    """Straight line p0 → p1 in ``duration`` s with quintic time scaling (zero velocity and acceleration at both ends)."""
+    """Straight line p0 → p1 in ``duration`` s, quintic time scaling (at rest at both ends)."""
 
     p0: tuple
     p1: tuple
@@ -342,7 +342,11 @@ class Sequence:
     tol_m: float = 1e-9
 
     def __post_init__(self):
-        segs = tuple(self.segments)
+        object.__setattr__(self, "tol_m", _nonnegative("tol_m", self.tol_m))
+        try:
+            segs = tuple(self.segments)
+        except TypeError:
+            raise InputError("segments", f"must be a sequence of paths, got {self.segments!r}") from None
         if not segs:
             raise InputError("segments", "must contain at least one path")
         for i, seg in enumerate(segs):
@@ -354,10 +358,11 @@ class Sequence:
             Pa, dPa, _ = segs[i].evaluate(segs[i].duration)
             Pb, dPb, _ = segs[i + 1].evaluate(0.0)
             if np.max(np.abs(Pa - Pb)) > self.tol_m:
-                raise InputError(f"segments[{i + 1}]", f"starts at {tuple(Pb)} but segment {i} ends at {tuple(Pa)}")
+                raise InputError(f"segments[{i + 1}]",
+                                 f"starts at {tuple(Pb.tolist())} but segment {i} ends at {tuple(Pa.tolist())}")
             if np.max(np.abs(dPa - dPb)) > self.tol_m:
-                raise InputError(f"segments[{i + 1}]", f"starts with velocity {tuple(dPb)} but segment {i} "
-                                 f"ends with {tuple(dPa)}")
+                raise InputError(f"segments[{i + 1}]", f"starts with velocity {tuple(dPb.tolist())} but segment {i} "
+                                 f"ends with {tuple(dPa.tolist())}")
         object.__setattr__(self, "segments", segs)
 
     @property
