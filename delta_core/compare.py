@@ -12,12 +12,15 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import math
+
 from .control import CONTROLLERS, make_controller
+from .errors import DeltaError
 from .sim import Plant, simulate
 
 COLUMNS = ("controller", "design_model", "plant", "max_joint_error", "rms_joint_error",
            "max_platform_error", "rms_platform_error", "final_platform_error",
-           "max_abs_torque", "max_tick_torque_change", "max_constraint_residual")
+           "max_abs_torque", "max_tick_torque_change", "max_constraint_residual", "diverged")
 
 
 @dataclass(frozen=True)
@@ -46,15 +49,28 @@ def run_comparison(desc, gains="text", duration: float = 2.0, rate_hz: float = 1
                 n = int(30 * done)
                 sys.stderr.write(f"\r[{'#' * n}{'.' * (30 - n)}] {100 * done:5.1f}%  {c:8s} model {m}  ")
                 sys.stderr.flush()
-        ctrl = make_controller(c, desc, m, gains)
-        res = simulate(desc, ctrl, path, duration, rate_hz, plant=Plant.exact_and_perturbed(desc),
-                       progress=bar)
-        for k, plant in enumerate(("exact", "perturbed")):
-            r = res.case(k)
-            results[(c, m, plant)] = r
-            s = r.summary(t_from)
-            rows.append({"controller": c, "design_model": m, "plant": plant,
-                         **{k2: s[k2] for k2 in COLUMNS[3:]}})
+        try:
+            res = simulate(desc, make_controller(c, desc, m, gains), path, duration, rate_hz,
+                           plant=Plant.exact_and_perturbed(desc), progress=bar)
+            cases = [res.case(0), res.case(1)]
+        except DeltaError:
+            # one of the two diverged: run them apart so the other still counts
+            cases = []
+            for plant in (Plant(desc), Plant.perturbed(desc)):
+                try:
+                    cases.append(simulate(desc, make_controller(c, desc, m, gains), path, duration,
+                                          rate_hz, plant=plant, progress=bar))
+                except DeltaError as exc:
+                    cases.append(exc)
+        for r, plant in zip(cases, ("exact", "perturbed")):
+            row = {"controller": c, "design_model": m, "plant": plant}
+            if isinstance(r, Exception):
+                row.update({k2: math.inf for k2 in COLUMNS[3:-1]}, diverged=str(r))
+            else:
+                results[(c, m, plant)] = r
+                s = r.summary(t_from)
+                row.update({k2: s[k2] for k2 in COLUMNS[3:-1]}, diverged="")
+            rows.append(row)
     if progress:
         sys.stderr.write("\n")
     return Comparison(desc.name, str(gains), rows, results)
@@ -77,6 +93,10 @@ def write_tables(cmp: Comparison, out_dir) -> tuple:
              "peak torque | max Δτ per tick (last s) |",
              "|---|---|---|---|---|---|---|---|"]
     for r in cmp.rows:
+        if r["diverged"]:
+            lines.append(f"| {r['controller']} | {r['design_model']} | {r['plant']} | diverged | | | | "
+                         f"{r['diverged'][:60]} |")
+            continue
         lines.append(f"| {r['controller']} | {r['design_model']} | {r['plant']} | {r['max_platform_error']:.3g} | "
                      f"{r['rms_platform_error']:.3g} | {r['max_joint_error']:.3g} | {r['max_abs_torque']:.4g} | "
                      f"{r['max_tick_torque_change']:.3g} |")
