@@ -386,11 +386,17 @@ def _error(code, axis, detail):
 # ------------------------------------------------------------------ the wire
 
 class _Wire:
-    """One direction of the UART: bytes arrive 10/baud s apart; faults injected on entry."""
+    """One direction of the UART: bytes arrive 10/baud s apart; faults injected on entry.
 
-    def __init__(self, baud: float, rng: np.random.Generator):
+    Faults fall on byte *indices* drawn once from the seed (geometric gaps), so a
+    run with the same seed corrupts the same bytes of the stream however the
+    writes happen to be chunked.
+    """
+
+    def __init__(self, baud: float, seed: int):
         self.byte_time = 10.0 / baud
-        self.rng = rng
+        self.rng_err = np.random.default_rng([seed, 1])
+        self.rng_drop = np.random.default_rng([seed, 2])
         self.error_rate = 0.0
         self.drop_rate = 0.0
         self.latency = 0.0
@@ -399,24 +405,43 @@ class _Wire:
         self.last_arrival = 0.0
         self.corrupted = 0
         self.dropped = 0
+        self.seen = 0               # bytes entered so far
+        self._next_err = None
+        self._next_drop = None
+
+    def _next(self, rng, p):
+        return self.seen + int(rng.geometric(p)) - 1 if p > 0 else None
 
     def push(self, data: bytes, now: float, earliest: float | None = None) -> None:
         """Queue bytes written at some time in [earliest, now] (the read found them at ``now``)."""
-        b = np.frombuffer(bytes(data), dtype=np.uint8).copy()
+        b = bytearray(data)
+        n = len(b)
+        if self.error_rate > 0:
+            if self._next_err is None:
+                self._next_err = self._next(self.rng_err, self.error_rate)
+            while self._next_err < self.seen + n:
+                b[self._next_err - self.seen] ^= 1 << int(self.rng_err.integers(0, 8))
+                self.corrupted += 1
+                self._next_err += int(self.rng_err.geometric(self.error_rate))
+        keep = None
         if self.drop_rate > 0:
-            keep = self.rng.random(b.size) >= self.drop_rate
-            self.dropped += int((~keep).sum())
-            b = b[keep]
-        if self.error_rate > 0 and b.size:
-            hit = self.rng.random(b.size) < self.error_rate
-            if hit.any():
-                b[hit] ^= (1 << self.rng.integers(0, 8, int(hit.sum()))).astype(np.uint8)
-                self.corrupted += int(hit.sum())
-        if b.size == 0:
+            if self._next_drop is None:
+                self._next_drop = self._next(self.rng_drop, self.drop_rate)
+            drop = []
+            while self._next_drop < self.seen + n:
+                drop.append(self._next_drop - self.seen)
+                self._next_drop += int(self.rng_drop.geometric(self.drop_rate))
+            if drop:
+                self.dropped += len(drop)
+                keep = bytearray(v for i, v in enumerate(b) if i not in set(drop))
+        self.seen += n
+        if keep is not None:
+            b = keep
+        if not b:
             return
         start = max(self.free_at, (now if earliest is None else earliest) + self.latency)
-        self.free_at = start + b.size * self.byte_time
-        self.chunks.append([start, bytearray(b.tobytes())])
+        self.free_at = start + len(b) * self.byte_time
+        self.chunks.append([start, b])
 
     def pop_due(self, now: float) -> bytes:
         """Bytes arrived by ``now``; ``last_arrival`` is when the last of them arrived."""
@@ -461,9 +486,8 @@ class Emulator:
         self.core = BoardCore(clock_hz, queue_capacity, initial_positions)
         if verbose:
             self.core.on_fault = self._print_fault
-        rng = np.random.default_rng(seed)
-        self.rx = _Wire(baud, rng)          # host -> board
-        self.tx = _Wire(baud, rng)          # board -> host
+        self.rx = _Wire(baud, 2 * seed)          # host -> board
+        self.tx = _Wire(baud, 2 * seed + 1)      # board -> host
         self.rx.error_rate = self.tx.error_rate = float(byte_error_rate)
         self.rx.drop_rate = self.tx.drop_rate = float(drop_rate)
         self.tx.latency = float(reply_latency_s)

@@ -198,7 +198,7 @@ def plan(traj: JointTrajectory, config: BoardConfig, *, clock_hz: int, start_pos
                 f"(q={have[j] / spu[j]:.6g} {config.unit}): move there first")
     for _attempt in range(4):
         coeffs = traj.coefficients()
-        ideal = tuple(ideal_steps(traj.t, coeffs[:, j], spu[j]) for j in range(3))
+        ideal = tuple(ideal_steps(traj.t, coeffs[:, j], spu[j], traj.q[:, j]) for j in range(3))
         _limits(traj, config, ideal, robot)
         k, err = _check_dynamic(traj, config, robot)
         if err is None:

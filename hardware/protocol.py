@@ -178,6 +178,8 @@ def get_uvlq(buf, pos: int) -> tuple:
         pos += 1
         v |= (b & 0x7F) << shift
         if not b & 0x80:
+            if b == 0 and shift:
+                raise ProtocolError("overlong integer encoding")
             return v, pos
         shift += 7
         if shift > 63:

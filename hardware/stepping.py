@@ -109,10 +109,14 @@ def _newton(cr, s, lo, hi, sgn, tol=1e-9, max_iter=100):
     return s
 
 
-def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float) -> IdealSteps:
+def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float,
+                q_knots: np.ndarray | None = None) -> IdealSteps:
     """Half-integer crossings of x(t) = steps_per_unit · q(t) for one axis.
 
     ``coeffs`` (N-1, 6): power-basis coefficients of q on each piece in s in [0, 1].
+    ``q_knots`` (N,): the sample values; at the knots they are used as given, so
+    that the step count is exactly round(q_end·spu) - round(q_start·spu) even
+    when the polynomial's end value differs in the last bit.
     """
     cx = coeffs * steps_per_unit
     h = np.diff(t_knots)
@@ -138,6 +142,10 @@ def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float) 
     piece, sa, sb = piece[order], sa[order], sb[order]
     c = cx[piece]
     xa, xb = _polyval(c, sa), _polyval(c, sb)
+    if q_knots is not None:
+        xk = np.asarray(q_knots, dtype=float) * steps_per_unit
+        xa = np.where(sa == 0.0, xk[piece], xa)
+        xb = np.where(sb == 1.0, xk[piece + 1], xb)
     na, nb = np.floor(xa + 0.5), np.floor(xb + 0.5)
     cnt = (nb - na).astype(np.int64)
     ext_t = np.concatenate((t_knots[piece] + sa * h[piece], [t_knots[-1]]))
