@@ -171,6 +171,52 @@ def profile_split(desc, path, P0, duration, dt, plant):
                               share=v[1] / total) for k, v in hottest])
 
 
+def micro_timings(desc, P0, number=1000, repeat=5):
+    """Per-call cost of the pieces of one control tick, without a profiler (µs, min and median)."""
+    import timeit
+
+    from delta_core.control import JointMeasurement, JointTarget
+    from delta_core.sim.plant import PlantState
+
+    pl = Plant(desc)
+    st0 = pl.initial_state(P0)
+    st = PlantState(0.0, st0.q, st0.dq + 0.1)
+    tau = np.array([-4.0, -1.3, -1.5])
+    ctl = make_controller("pd", desc, 1, "text")
+    tg, ms = JointTarget(st.q, st.dq, np.zeros(3)), JointMeasurement(st.q, st.dq)
+    ctl.update(0.0, tg, ms)
+    items = {
+        "Plant.step (one RK4 step, ZOH torque)": lambda: pl.step(st, tau, 1e-3),
+        "Plant.observe (recording s, ṡ)": lambda: pl.observe(st),
+        "PD controller.update": lambda: ctl.update(0.0, tg, ms),
+        "  controller.model_terms (M̄, C̄, ḡ + conditioning)": lambda: ctl.model_terms(
+            np.atleast_2d(st.q), np.atleast_2d(st.dq)),
+    }
+    try:
+        from delta_core.dynamics import compiled
+        if getattr(compiled, "HAVE_NUMBA", False):
+            p = compiled.packed(desc)
+            q, dq, d3 = np.array(st.q, float), np.array(st.dq, float), np.zeros((3, 12))
+            items["  compiled.rk4_step (4 kernel evaluations)"] = lambda: compiled.rk4_step(
+                p, 1, q, dq, tau, 1.0, d3, 1e-3)
+            items["  compiled.acceleration (one evaluation)"] = lambda: compiled.acceleration(
+                p, 1, q, dq, tau, 1.0, d3[0])
+            items["  compiled.kernel (FK, R, Ṙ, M̄, C̄, ḡ)"] = lambda: compiled.kernel(p, 1, q, dq)
+    except (ImportError, AttributeError):   # the numpy-only build has no kernel to time
+        pass
+    lit = BaumgartePlant(desc)
+    bs = lit.initial_state(P0)
+    s2, ds2 = bs.s[None], bs.ds[None] + 0.01
+    items["literal: one xvdot evaluation (dense M, C, g, Φ, inv(D))"] = lambda: lit.acceleration(
+        0.0, s2, ds2, tau[None])
+    out = {}
+    for k, f in items.items():
+        f()
+        ts = [timeit.timeit(f, number=number) / number for _ in range(repeat)]
+        out[k] = dict(min_us=1e6 * min(ts), median_us=1e6 * statistics.median(ts))
+    return out
+
+
 def batched_rtf(desc, path, P0, duration, dt, K):
     plant = Plant(desc, scale=np.ones(K))
     _, wall, cpu = timed_run(lambda: simulate(desc, make_controller("pd", desc, 1, "text"), path, duration,
@@ -188,7 +234,7 @@ def write_png(out: Path, results: dict) -> Path:
                    [results["controllers"][n]["literal"]["rtf_cpu"] for n in names]))
     x = np.arange(len(names))
     wbar = 0.8 / len(series)
-    fig, ax = plt.subplots(figsize=(7.5, 4))
+    fig, ax = plt.subplots(figsize=(7.5, 4.6))
     for i, (label, vals) in enumerate(series):
         ax.bar(x + (i - (len(series) - 1) / 2) * wbar, vals, wbar, label=label)
     ax.axhline(1.0, color="k", lw=0.8, ls=":", label="real time")
@@ -197,8 +243,8 @@ def write_png(out: Path, results: dict) -> Path:
     ax.set_xticks(x, names)
     ax.set_ylabel("real-time factor (simulated s / CPU s)")
     ax.set_title("3RUS model 1, 1 kHz ZOH control, exact plant (median)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.16, 1, 1))
+    fig.legend(*ax.get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=8, frameon=False)
     p = out / "sim_bench.png"
     fig.savefig(p, dpi=120)
     plt.close(fig)
@@ -283,8 +329,12 @@ def main(argv=None) -> dict:
         results["controllers"][name] = row
         say(" | ".join(line))
 
-    say("[4/5] where the time goes (cProfile of a PD run, µs per control tick; the profiler inflates "
-        "times, the shares hold)")
+    say("[4/5] where the time goes: per-call cost (no profiler), then a cProfile of a PD run "
+        "(µs per control tick; the profiler inflates times, the shares hold)")
+    micro = micro_timings(desc, P0, number=200 if args.quick else 1000)
+    results["micro_us"] = micro
+    for k, v in micro.items():
+        say(f"    {k:60s} {v['min_us']:8.1f} µs min, {v['median_us']:8.1f} µs median")
     results["profile"] = {}
     for v, make in variants.items():
         prof = profile_split(desc, path, P0, min(0.3, args.duration), dt, make())
