@@ -3,10 +3,9 @@ the SPEC start points P(0), desired circles of §6 (tests/core/conftest_paths.py
 
 Runs are shared between tests (module-scoped cache).  Each 2 s run drives two
 robots in lock-step: row 0 the exact plant (model 1, no disturbance), row 1
-the perturbed plant (M, C, g × 1.2 and the §4.3 disturbance).  The lock-step
-plant is built here with a disturbance that returns fresh arrays, because
-``Plant.exact_and_perturbed`` currently feeds its perturbed row a stale
-disturbance in the compiled RK4 stages (strict xfail in test_sim_plant.py).
+the perturbed plant (M, C, g × 1.2 and the §4.3 disturbance), from
+``Plant.exact_and_perturbed`` (whose rows are checked against the separate
+plants in test_sim_plant.py).
 
 Checked against physics:
 * tracking after 1 s (PD text/model 1/exact; SMC and RBF-SMC tuned/model 2/perturbed);
@@ -42,12 +41,6 @@ CHATTER_FACTOR = 1.25      # max |Δτ| per tick ≤ this × that of the ideal t
 EXACT, PERTURBED = 0, 1
 
 
-def lockstep_plant(desc, scale=1.2):
-    """Row 0 exact, row 1 perturbed (the thesis's 1.2 and d(t)); fresh arrays per call."""
-    d = spec_disturbance(desc)
-    return Plant(desc, scale=(1.0, scale), disturbance=lambda t: np.stack((np.zeros(12), d(t))))
-
-
 _CACHE: dict = {}
 
 
@@ -56,7 +49,7 @@ def run(name, controller, design_model, gains, duration=DURATION_S, rate_hz=1000
     if key not in _CACHE:
         d = load_robot(name)
         ctl = make_controller(controller, d, design_model, gains)
-        plant = lockstep_plant(d) if lockstep else Plant(d)
+        plant = Plant.exact_and_perturbed(d) if lockstep else Plant(d)
         _CACHE[key] = simulate(d, ctl, spec_path(name), duration, rate_hz=rate_hz, plant=plant)
     return _CACHE[key]
 
@@ -130,6 +123,21 @@ def test_tuned_sliding_mode_does_not_chatter(record_property, name, controller):
         # spike at the start (initial error), smooth afterwards: the ideal torque's size
         assert peak_t < 0.1
         assert abs(peak_late - np.abs(ideal).max()) <= 0.05 * np.abs(ideal).max()
+
+
+def test_sign_switching_does_chatter_and_the_measure_sees_it(record_property):
+    """The thesis's remark (§4.2.2.3): sign(v) chatters; (2/π)arctan(v) does not (test above)."""
+    d = load_robot("3rus")
+    g = load_gains("smc", d, 2, "tuned")
+    ctl = make_controller("smc", d, 2, dict(k_pd=g.k_pd.tolist(), k_s=g.k_s.tolist(), lam=g.lam.tolist(),
+                                            switching="sign"))
+    res = simulate(d, ctl, spec_path("3rus"), 0.4, plant=Plant(d))
+    sel = res.t >= 0.2 - 1e-12
+    dtau = np.abs(np.diff(res.tau[sel], axis=0)).max()
+    dideal = np.abs(np.diff(ideal_torque("3rus", res.t[sel], False), axis=0)).max()
+    _report(record_property, sign_max_tick_dtau=dtau, ideal_tick_dtau=dideal)
+    assert dtau > 100 * CHATTER_FACTOR * dideal
+    assert dtau > g.k_s.min()          # jumps of the order of 2 K_S
 
 
 @pytest.mark.parametrize("name", ROBOTS)

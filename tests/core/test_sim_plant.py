@@ -2,7 +2,7 @@
 
 Physics checks, with quantities computed independently of the plant's own code
 where it matters: the energy is also evaluated with the reference bodies of
-conftest.Ref, the constraints with the SPEC's printed equations (2.18)/(2.49)/
+conftest.Ref, the constraints with the SPEC's printed equations (velocity constraint by the complex step) (2.18)/(2.49)/
 (2.67)/(2.84) written again here, the gravity torque as ∂π/∂q of the reference
 potential and the generalized disturbance by virtual work with ∂s/∂q from
 finite differences.
@@ -34,7 +34,7 @@ V0 = {"3rus": np.array([[0.3, -0.2, 0.1], [-0.3, 0.2, -0.1], [0.1, -0.2, 0.3]]),
 # --------------------------------------------------------------------------- helpers
 def spec_constraints(desc, model, s):
     """f(s) of the SPEC (2.18)/(2.67) (model 1, 9 rows) or (2.49)/(2.84) (model 2, 3 rows)."""
-    s = np.asarray(s, float)
+    s = np.asarray(s)          # float, or complex for the complex-step derivative
     Rr = desc.R - desc.r
     out = []
     for i, al in enumerate(desc.alpha):
@@ -64,10 +64,10 @@ def spec_constraints(desc, model, s):
     return np.array(out)
 
 
-def independent_drift(desc, model, s, ds, eps=1e-7):
-    """(max |f(s)|, max |Φ_s ṡ|) with Φ_s ṡ = d f(s + ε ṡ)/dε by central differences."""
+def independent_drift(desc, model, s, ds, h=1e-20):
+    """(max |f(s)|, max |Φ_s ṡ|), Φ_s ṡ = d f(s + ε ṡ)/dε by the complex step (exact to rounding)."""
     f = spec_constraints(desc, model, s)
-    fd = (spec_constraints(desc, model, s + eps * ds) - spec_constraints(desc, model, s - eps * ds)) / (2 * eps)
+    fd = spec_constraints(desc, model, np.asarray(s, complex) + 1j * h * np.asarray(ds)).imag / h
     return np.abs(f).max(), np.abs(fd).max()
 
 
