@@ -10,6 +10,9 @@ Subcommands
 ``inverse-dynamics``  τ along a CSV trajectory with model 1 or 2, written as
                       CSV (t,x,y,z,q1..3,dq1..3,ddq1..3,tau1..3) at full
                       precision, with a summary and an optional PNG.
+``simulate``          one closed-loop run (controller at a rate, zero-order
+                      hold, model-1 plant), CSV + JSON summary + PNG.
+``compare-controllers`` the 16 cases of Bảng 4.1/4.3 with tables and PNGs.
 
 ``--robot`` takes a preset name or a YAML/TOML description file.  Every error
 a user can cause (bad robot file, unreachable point, bad CSV, bad arguments)
@@ -449,6 +452,85 @@ def cmd_inverse_dynamics(args) -> int:
     return 0
 
 
+# ----------------------------------------------------------------------------- closed loop
+
+RUN_COLUMNS = ["t", "q1", "q2", "q3", "dq1", "dq2", "dq3", "qd1", "qd2", "qd3", "dqd1", "dqd2", "dqd3",
+               "x", "y", "z", "xd", "yd", "zd", "tau1", "tau2", "tau3"]
+SUMMARY_KEYS = ("max_joint_error", "rms_joint_error", "max_platform_error", "rms_platform_error",
+                "final_platform_error", "max_abs_torque", "max_constraint_residual", "wall_time")
+
+
+class _Bar:
+    """A progress bar on stderr for closed-loop runs (fraction 0..1)."""
+
+    def __init__(self, label):
+        self.label, self.tty, self._last = label, sys.stderr.isatty(), -1
+
+    def __call__(self, frac):
+        pct = int(100 * frac)
+        if pct == self._last or (not self.tty and pct % 25 and pct < 100):
+            return
+        self._last = pct
+        n = pct * 30 // 100
+        end = "\r" if self.tty and pct < 100 else "\n"
+        sys.stderr.write(f"{PROG}: {self.label} [{'#' * n}{'.' * (30 - n)}] {pct:3d}%{end}")
+        sys.stderr.flush()
+
+
+def cmd_simulate(args) -> int:
+    from .compare import reference_path
+    from .control import make_controller
+    from .sim import Plant, simulate
+
+    if args.t_from > args.duration:
+        raise UsageError(f"--from {args.t_from:g} s is after the end of the run (--duration {args.duration:g} s)")
+    desc = _load(args)
+    ctrl = make_controller(args.controller, desc, args.design_model, args.gains)
+    plant = Plant.perturbed(desc) if args.perturbed else Plant(desc)
+    path = reference_path(desc, args.period)
+    res = simulate(desc, ctrl, path, args.duration, args.rate, P0=args.start, plant=plant,
+                   progress=None if args.json else _Bar(f"simulate {args.controller}"))
+    summary = res.summary(args.t_from)
+    if args.out:
+        data = np.hstack([res.t[:, None], res.q, res.dq, res.qd, res.dqd, res.x, res.xd, res.tau])
+        write_columns(args.out, RUN_COLUMNS, data)
+    if args.plot:
+        from .plots import plot_closed_loop
+
+        plot_closed_loop(res, args.plot, desc, title=f"{desc.name}: {args.controller}, design model "
+                         f"{args.design_model}, {'perturbed' if args.perturbed else 'exact'} plant, gains {args.gains}")
+    if args.json:
+        out = {k: summary[k] for k in SUMMARY_KEYS}
+        out.update(max_tick_torque_change=summary["max_tick_torque_change"], robot=desc.name,
+                   controller=args.controller, design_model=args.design_model, gains=str(args.gains),
+                   perturbed=bool(args.perturbed), duration=args.duration, rate=args.rate, t_from=args.t_from)
+        print(json.dumps(out))
+    else:
+        unit = _effort_unit(desc)
+        print(f"{desc.name}: {args.controller} designed on model {args.design_model}, "
+              f"{'perturbed' if args.perturbed else 'exact'} plant, {args.rate:g} Hz, {args.duration:g} s "
+              f"(errors for t >= {args.t_from:g} s)")
+        for k in SUMMARY_KEYS:
+            u = "s" if k == "wall_time" else (unit if "torque" in k else ("" if "residual" in k else "m / rad or m"))
+            print(f"  {k:<26} {summary[k]:.6g} {u}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from .compare import run_comparison, write_tables
+    from .plots import plot_comparison
+
+    if args.t_from > args.duration:
+        raise UsageError(f"--from {args.t_from:g} s is after the end of the run (--duration {args.duration:g} s)")
+    desc = _load(args)
+    cmp = run_comparison(desc, args.gains, args.duration, args.rate, args.t_from)
+    csv_path, md_path = write_tables(cmp, args.out)
+    figs = plot_comparison(cmp, args.out, desc)
+    print(Path(md_path).read_text())
+    print(f"tables -> {csv_path}, {md_path}; figures -> " + ", ".join(str(f) for f in figs))
+    return 0
+
+
 # ----------------------------------------------------------------------------- parser
 
 
@@ -513,6 +595,36 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--multipliers", action="store_true",
                     help="append the constraint multipliers λ as columns lam1..lamK")
     sp.set_defaults(func=cmd_inverse_dynamics)
+
+    def loop_args(sp):
+        sp.add_argument("--gains", default="text", metavar="text|code|tuned|FILE.yaml",
+                        help="gain set (default: text, the thesis's §4.3 values)")
+        sp.add_argument("--duration", type=_positive, default=2.0, help="simulated time [s] (default 2)")
+        sp.add_argument("--rate", type=_positive, default=1000.0, help="control rate [Hz] (default 1000)")
+        sp.add_argument("--from", dest="t_from", type=_finite, default=1.0,
+                        help="errors are reported for t >= this [s] (default 1.0)")
+
+    sp = sub.add_parser("simulate", help="one closed-loop run on the model-1 plant")
+    robot_arg(sp)
+    sp.add_argument("--controller", required=True, choices=("pd", "pid", "smc", "rbf-smc"))
+    sp.add_argument("--design-model", type=_model, default=1, metavar="1|2",
+                    help="model the controller is designed on (default 1)")
+    sp.add_argument("--perturbed", action="store_true",
+                    help="plant M, C, g × 1.2 plus the SPEC's sin/cos disturbance")
+    loop_args(sp)
+    sp.add_argument("--period", type=_positive, default=None, help="period of the reference path [s]")
+    sp.add_argument("--start", nargs=3, type=_finite, metavar=("X", "Y", "Z"),
+                    help="platform start point, at rest (default: SPEC §4.3 P(0))")
+    sp.add_argument("--out", metavar="RUN.csv", help="CSV " + ",".join(RUN_COLUMNS))
+    sp.add_argument("--plot", metavar="RUN.png", help="errors and torques")
+    sp.add_argument("--json", action="store_true", help="one JSON line with the summary")
+    sp.set_defaults(func=cmd_simulate)
+
+    sp = sub.add_parser("compare-controllers", help="the 16 cases of Bảng 4.1/4.3")
+    robot_arg(sp)
+    loop_args(sp)
+    sp.add_argument("--out", required=True, metavar="DIR", help="writes table.md, table.csv and PNGs")
+    sp.set_defaults(func=cmd_compare)
     return p
 
 

@@ -291,3 +291,82 @@ def path_figure(P, desc=None, q=None, title: str | None = None):
 def plot_path(P, path, desc=None, q=None, title: str | None = None) -> Path:
     """Write :func:`path_figure` as a PNG; returns the path."""
     return _save(path_figure(P, desc, q, title), path)
+
+
+# ----------------------------------------------------------------------------- closed loop
+
+
+def closed_loop_figure(res, desc=None, title: str | None = None):
+    """Joint errors, platform error and applied torque of one closed-loop run."""
+    es, eu, js, ju = _labels(desc)
+    qu, tu = ju, f"{es} [{eu}]"
+    fig = _figure(8.5, 8.0)
+    ax = fig.subplots(3, 1, sharex=True)
+    for i in range(3):
+        ax[0].plot(res.t, res.q[:, i] - res.qd[:, i], color=_JOINT_COLOURS[i], lw=1, label=f"joint {i + 1}")
+        ax[2].plot(res.t, res.tau[:, i], color=_JOINT_COLOURS[i], lw=1, label=f"joint {i + 1}")
+    ep = np.linalg.norm(res.x - res.xd, axis=-1)
+    ax[1].semilogy(res.t, np.maximum(ep, 1e-12), color="k", lw=1)
+    # the start-up spike (initial error) would flatten the rest: scale to the
+    # settled part and state the peak in words
+    settled = res.t >= res.t[0] + 0.1 * (res.t[-1] - res.t[0])
+    if np.any(settled):
+        lo, hi = res.tau[settled].min(), res.tau[settled].max()
+        pad = 0.15 * max(hi - lo, 1e-9)
+        ax[2].set_ylim(lo - pad, hi + pad)
+    k = int(np.argmax(np.abs(res.tau).max(axis=1)))
+    ax[2].text(0.99, 0.95, f"peak |{es}| = {np.abs(res.tau[k]).max():.4g} {eu} at t = {res.t[k]:.3g} s (off scale)",
+               transform=ax[2].transAxes, ha="right", va="top", fontsize=8)
+    ax[0].set_ylabel(f"{js} − {js}ᵈ [{qu}]")
+    ax[1].set_ylabel("|P − Pᵈ| [m]")
+    ax[2].set_ylabel(f"applied {tu}")
+    ax[2].set_xlabel("t [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    ax[0].legend(**_OUTSIDE)
+    ax[0].set_title(title or f"{res.controller}, design model {res.design_model}")
+    return fig
+
+
+def plot_closed_loop(res, path, desc=None, title: str | None = None) -> Path:
+    return _save(closed_loop_figure(res, desc, title), path)
+
+
+def comparison_figure(cmp, quantity: str, desc=None):
+    """One quantity of the 16-case study on a 2×2 grid (design model × plant).
+
+    quantity: ``platform`` (|P − Pᵈ|, log scale), ``joints`` (max_i |q_i − qᵈ_i|,
+    log scale) or ``torque`` (τ_1).
+    """
+    es, eu, js, ju = _labels(desc)
+    qu, tu = ju, f"{es} [{eu}]"
+    fig = _figure(11.0, 7.5)
+    ax = fig.subplots(2, 2, sharex=True)
+    for (c, m, plant), r in cmp.results.items():
+        a = ax[m - 1, 0 if plant == "exact" else 1]
+        if quantity == "platform":
+            y = np.maximum(np.linalg.norm(r.x - r.xd, axis=-1), 1e-12)
+            a.semilogy(r.t, y, lw=1, label=c)
+        elif quantity == "joints":
+            a.semilogy(r.t, np.maximum(np.abs(r.q - r.qd).max(axis=-1), 1e-12), lw=1, label=c)
+        else:
+            a.plot(r.t, r.tau[:, 0], lw=1, label=c)
+    ylab = {"platform": "|P − Pᵈ| [m]", "joints": f"max |q − qᵈ| [{qu}]", "torque": f"joint 1 {tu}"}[quantity]
+    for m in (1, 2):
+        for j, plant in enumerate(("exact", "perturbed")):
+            a = ax[m - 1, j]
+            a.set_title(f"designed on model {m}, {plant} plant", fontsize=10)
+            a.grid(True, alpha=0.3)
+            a.set_ylabel(ylab)
+    for a in ax[1]:
+        a.set_xlabel("t [s]")
+    ax[0, 1].legend(**_OUTSIDE)
+    fig.suptitle(f"{cmp.robot}: gains '{cmp.gains}'")
+    return fig
+
+
+def plot_comparison(cmp, out_dir, desc=None) -> list:
+    """DIR/platform_errors.png, DIR/joint_errors.png, DIR/torques.png."""
+    out = Path(out_dir)
+    return [_save(comparison_figure(cmp, q, desc), out / f"{name}.png")
+            for q, name in (("platform", "platform_errors"), ("joints", "joint_errors"), ("torque", "torques"))]
