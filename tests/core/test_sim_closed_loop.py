@@ -73,6 +73,7 @@ def ideal_torque(name, t, perturbed):
 
 
 def _report(record_property, **figures):
+    figures = {k: float(v) for k, v in figures.items()}   # plain floats: xdist serialises them
     for k, v in figures.items():
         record_property(k, v)
     print(" ".join(f"{k}={v:.4g}" for k, v in figures.items()))
