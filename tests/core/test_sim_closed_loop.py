@@ -72,6 +72,30 @@ def ideal_torque(name, t, perturbed):
     return 1.2 * idr.tau + np.einsum("nki,nk->ni", R, dist)
 
 
+def _png(path, panels, title):
+    """A PNG of stacked panels [(ylabel, t, {label: y}, log)], for the README."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.6 * len(panels)), sharex=True)
+    for ax, (ylabel, t, curves, log) in zip(np.atleast_1d(axes), panels):
+        for label, y in curves.items():
+            ls = "--" if label.startswith("analytic") else "-"
+            ax.plot(t, y, ls, label=label, lw=1.2)
+        if log:
+            ax.set_yscale("log")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, ncol=3)
+    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    assert path.exists() and path.stat().st_size > 10_000
+
+
 def _report(record_property, **figures):
     figures = {k: float(v) for k, v in figures.items()}   # plain floats: xdist serialises them
     for k, v in figures.items():
@@ -186,9 +210,15 @@ PD_LATE_BOUND = {"3rus": 3e-3, "3pus": 1e-3}
 
 
 @pytest.mark.parametrize("name", ROBOTS)
-def test_pd_error_follows_the_analytic_solution_of_its_error_equation(record_property, name):
+def test_pd_error_follows_the_analytic_solution_of_its_error_equation(record_property, plot_dir, name):
     res = run(name, "pd", 1, "text")
     e, ea, e0 = _pd_analytic(name, res)
+    jn = load_robot(name).joint_names
+    _png(plot_dir / f"pd_error_equation_{name}.png",
+         [("e [rad or m]", res.t, {**{f"sim {jn[j]}": e[:, j] for j in range(3)},
+                                   **{f"analytic {jn[j]}": ea[:, j] for j in range(3)}}, False),
+          ("|e − e_analytic|", res.t, {jn[j]: np.abs(e - ea)[:, j] + 1e-16 for j in range(3)}, True)],
+         f"{name}: PD (text gains, model 1) on the exact plant, 1 kHz ZOH vs ë + K_D ė + K_P e = 0")
     dev = np.abs(e - ea).max() / e0
     late = np.abs(e - ea)[res.t > 0.5].max() / e0
     _report(record_property, relative_deviation=dev, relative_deviation_after_0_5s=late,
@@ -216,7 +246,7 @@ V_TOL = 1e-9   # allowed per-tick increase of V, relative to V(0)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
-def test_rbf_lyapunov_function_does_not_increase(record_property, name):
+def test_rbf_lyapunov_function_does_not_increase(record_property, plot_dir, name):
     """V = ½ vᵀM̄v + ½‖W‖²_F with design model 1 on the exact plant (the theorem's setting).
 
     V at tick k pairs the state at t_k with the weights recorded at t_k (after
@@ -230,6 +260,10 @@ def test_rbf_lyapunov_function_does_not_increase(record_property, name):
     W = res.weights
     V = 0.5 * np.einsum("ni,nij,nj->n", v, M, v) + 0.5 * (W ** 2).sum(axis=(1, 2))
     dV = np.diff(V)
+    _png(plot_dir / f"rbf_lyapunov_{name}.png",
+         [("V", res.t, {"V = ½vᵀM̄v + ½‖W‖²": V, "½vᵀM̄v": V - 0.5 * (W ** 2).sum(axis=(1, 2)),
+                        "½‖W‖²": np.where(W.any(axis=(1, 2)), 0.5 * (W ** 2).sum(axis=(1, 2)), np.nan)}, True)],
+         f"{name}: RBF-SMC (text gains, model 1) on the exact plant")
     _report(record_property, V0=V[0], V_end=V[-1], max_dV_rel=dV.max() / V[0], max_abs_W=np.abs(W).max())
     assert dV.max() <= V_TOL * V[0], f"V increased by {dV.max():.3g} (V0 = {V[0]:.3g}) at t = {res.t[np.argmax(dV)]}"
     assert V[-1] < 1e-3 * V[0]               # it did go down
