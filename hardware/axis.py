@@ -40,6 +40,10 @@ class AxisConfig:
     max_accel_steps_s2: float = 2.0e7
     motor_torque_Nm: float = 3.5
     safety_factor: float = 0.5
+    #: largest step rate the axis may jump to from rest (a stepper's start/stop or
+    #: pull-in rate); None: not checked.  The board is at rest before and after a
+    #: trajectory, so |dq(t0)| and |dq(t_end)| are velocity jumps.
+    max_start_rate_hz: float | None = None
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -56,6 +60,9 @@ class AxisConfig:
                 and self.min_steps < self.max_steps):
             raise ConfigError("min_steps/max_steps", f"need integers min < max, got "
                               f"{self.min_steps!r}, {self.max_steps!r}")
+        v = self.max_start_rate_hz
+        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ConfigError("max_start_rate_hz", f"must be a positive number or None, got {v!r}")
         if not 0 < self.safety_factor <= 1:
             raise ConfigError("safety_factor", f"must be in (0, 1], got {self.safety_factor!r}")
 

@@ -7,7 +7,9 @@ margin — before anything is sent:
 1. the start: round(x(t0)) must equal the board's current step position;
 2. joint limits (robot description) and step limits (axis config), on the
    exact extremes of the interpolant;
-3. step rate and acceleration in steps/s, steps/s² (dense grid, ≤ 1 ms);
+3. step rate and acceleration in steps/s, steps/s² (dense grid, ≤ 1 ms),
+   and, when ``max_start_rate_hz`` is set, the velocity jumps from and to
+   rest at both ends;
 4. torque / force by the core's inverse dynamics, model 1 (when a robot
    description is given);
 5. the exact ideal step spacing against the pulse limit.
@@ -149,6 +151,9 @@ def _rates(traj, config, grid):
     rmax = np.array([a.max_step_rate_hz for a in config.axes])
     amax = np.array([a.max_accel_steps_s2 for a in config.axes])
     k_rate = float(np.max(rate / rmax))
+    jump = np.abs(np.stack((dq[0], dq[-1]))) * spu           # the board rests before and after
+    smax = np.array([a.max_start_rate_hz or np.inf for a in config.axes])
+    k_jump = float(np.max(jump / smax))
     k_acc = math.sqrt(float(np.max(acc / amax)))
     errs = []
     if k_rate > 1:
@@ -161,7 +166,14 @@ def _rates(traj, config, grid):
         errs.append(AccelerationError("acceleration above the axis limit", sample=_nearest_sample(traj, t[n]),
                                       t=float(t[n]), joint=j, value=float(acc[n, j]), limit=float(amax[j]),
                                       unit="steps/s²", scale=max(k_rate, k_acc)))
-    return max(1.0, k_rate, k_acc), errs
+    if k_jump > 1:
+        e, j = map(int, np.argwhere(jump > smax)[0])
+        n = 0 if e == 0 else t.size - 1
+        errs.append(StepRateError(f"velocity jump from rest at the {'start' if e == 0 else 'end'}",
+                                  sample=_nearest_sample(traj, t[n]), t=float(t[n]), joint=j,
+                                  value=float(jump[e, j]), limit=float(smax[j]), unit="steps/s",
+                                  scale=max(k_rate, k_acc, k_jump)))
+    return max(1.0, k_rate, k_acc, k_jump), errs
 
 
 def _check_dynamic(traj, config, desc):

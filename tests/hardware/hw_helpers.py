@@ -52,6 +52,28 @@ def circle_trajectory(name, T=1.0, n=1001):
     return robot, JointTrajectory(t, ik.q, ik.dq, ik.ddq)
 
 
+def rest_to_rest_circle(name, T, n=None):
+    """(robot, JointTrajectory): one turn of the reference circle in T s starting and ending at rest.
+
+    Phase φ(t) = 2π (10τ³ - 15τ⁴ + 6τ⁵), τ = t/T; exact derivatives by the chain rule.
+    """
+    robot = load_robot(name)
+    n = n or int(T * 1000) + 1
+    t = np.linspace(0.0, T, n)
+    c = CIRCLES[name]
+    rho, sx = c["radius"], c["sign_x"]
+    u = t / T
+    phi = 2 * math.pi * (10 * u ** 3 - 15 * u ** 4 + 6 * u ** 5)
+    dphi = 2 * math.pi * (30 * u ** 2 - 60 * u ** 3 + 30 * u ** 4) / T
+    ddphi = 2 * math.pi * (60 * u - 180 * u ** 2 + 120 * u ** 3) / T ** 2
+    cs, sn, z0 = np.cos(phi), np.sin(phi), np.zeros_like(t)
+    P = np.stack((sx * rho * cs, rho * sn, c["z"] + z0), -1)
+    dP = np.stack((-sx * rho * sn * dphi, rho * cs * dphi, z0), -1)
+    ddP = np.stack((-sx * rho * (cs * dphi ** 2 + sn * ddphi), rho * (-sn * dphi ** 2 + cs * ddphi), z0), -1)
+    ik = inverse_kinematics(robot, P, dP, ddP)
+    return robot, JointTrajectory(t, ik.q, ik.dq, ik.ddq)
+
+
 def config_for(name, **kw):
     robot = load_robot(name)
     over = dict(kw)
