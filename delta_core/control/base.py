@@ -98,6 +98,20 @@ class Controller:
 
     def update(self, t: float, desired: JointTarget, measured: JointMeasurement) -> np.ndarray:
         single = np.ndim(measured.q) == 1
+        if np.size(measured.q) == 3:
+            # one robot, the common case: checked in one go (the per-field checks below name the culprit)
+            try:
+                allv = np.concatenate([np.ravel(a) for a in (measured.q, measured.dq, desired.q,
+                                                             desired.dq, desired.ddq)]).astype(float)
+            except (ValueError, TypeError):
+                allv = None
+            if allv is not None and allv.shape == (15,) and np.all(np.isfinite(allv)):
+                dt = self._dt(t)
+                tau = self._law(dt, allv[None, 0:3], allv[None, 3:6], allv[None, 6:9], allv[None, 9:12],
+                                allv[None, 12:15])
+                if not np.all(np.isfinite(tau)):
+                    raise SingularityError("controller produced a non-finite torque")
+                return tau[0] if single else tau
         q = _as_batch("measured.q", measured.q)
         K = q.shape[0]
         dq = _as_batch("measured.dq", measured.dq, K)

@@ -123,6 +123,50 @@ def _dot(a, b):
 
 
 @njit(cache=True)
+def _acc_trans(Mb, Cb, gb, m, g, G, dG):
+    """M̄ += m GᵀG, C̄ += m GᵀĠ, ḡ += m g G_z (in place)."""
+    for a in range(3):
+        gb[a] += m * g * G[2, a]
+        for c in range(3):
+            sm, sc = 0.0, 0.0
+            for k in range(3):
+                sm += G[k, a] * G[k, c]
+                sc += G[k, a] * dG[k, c]
+            Mb[a, c] += m * sm
+            Cb[a, c] += m * sc
+
+
+@njit(cache=True)
+def _acc_point(Mb, Cb, gb, m, g, f, dB, ddB, dqi, i):
+    """A point f·B(q_i) moving with joint i only: G = f B' e_iᵀ, Ġ = f B'' q̇_i e_iᵀ."""
+    Mb[i, i] += m * f * f * (dB[0] * dB[0] + dB[1] * dB[1] + dB[2] * dB[2])
+    Cb[i, i] += m * f * f * (dB[0] * ddB[0] + dB[1] * ddB[1] + dB[2] * ddB[2]) * dqi
+    gb[i] += m * g * f * dB[2]
+
+
+@njit(cache=True)
+def _acc_rot(Mb, Cb, I, G, dG, dq):
+    """M̄ += GᵀIG, C̄ += Gᵀ(I Ġ − [Iω]× G) with ω = G q̇ (body frame, in place)."""
+    w0 = G[0, 0] * dq[0] + G[0, 1] * dq[1] + G[0, 2] * dq[2]
+    w1 = G[1, 0] * dq[0] + G[1, 1] * dq[1] + G[1, 2] * dq[2]
+    w2 = G[2, 0] * dq[0] + G[2, 1] * dq[1] + G[2, 2] * dq[2]
+    v0 = I[0, 0] * w0 + I[0, 1] * w1 + I[0, 2] * w2
+    v1 = I[1, 0] * w0 + I[1, 1] * w1 + I[1, 2] * w2
+    v2 = I[2, 0] * w0 + I[2, 1] * w1 + I[2, 2] * w2
+    for c in range(3):
+        # IG, IĠ − v × G (column c)
+        ig0 = I[0, 0] * G[0, c] + I[0, 1] * G[1, c] + I[0, 2] * G[2, c]
+        ig1 = I[1, 0] * G[0, c] + I[1, 1] * G[1, c] + I[1, 2] * G[2, c]
+        ig2 = I[2, 0] * G[0, c] + I[2, 1] * G[1, c] + I[2, 2] * G[2, c]
+        x0 = I[0, 0] * dG[0, c] + I[0, 1] * dG[1, c] + I[0, 2] * dG[2, c] - (v1 * G[2, c] - v2 * G[1, c])
+        x1 = I[1, 0] * dG[0, c] + I[1, 1] * dG[1, c] + I[1, 2] * dG[2, c] - (v2 * G[0, c] - v0 * G[2, c])
+        x2 = I[2, 0] * dG[0, c] + I[2, 1] * dG[1, c] + I[2, 2] * dG[2, c] - (v0 * G[1, c] - v1 * G[0, c])
+        for a in range(3):
+            Mb[a, c] += G[0, a] * ig0 + G[1, a] * ig1 + G[2, a] * ig2
+            Cb[a, c] += G[0, a] * x0 + G[1, a] * x1 + G[2, a] * x2
+
+
+@njit(cache=True)
 def _elbow(rus, R, L1, q):
     if rus:
         c, s = math.cos(q), math.sin(q)
@@ -239,63 +283,33 @@ def kernel(p, model, q, dq):
                 dPhi[3 * i + k, 6 + i] = -L * (uab[i, k] * da[i] + ubb[i, k] * db[i])
         dR = np.zeros((12, 3))
         dR[3:, :] = -_solve(Phi[:, 3:], _mm(dPhi, Rm))
-        # bodies: arm/slider i, rod i, platform (translation); rods (+ arms) rotation
+        # bodies (the Jacobian columns are sparse: write G = J R, Ġ = J̇ R + J Ṙ out)
         hL = 0.5 * L
+        f = 0.5 if rus else 1.0                 # actuator centre of mass: arm middle / slider
+        G = np.empty((3, 3))
+        dG = np.empty((3, 3))
         for i in range(3):
-            # actuator centre of mass: rus arm midpoint, pus slider = B
-            J = np.zeros((3, 12))
-            dJ = np.zeros((3, 12))
-            f = 0.5 if rus else 1.0
-            J[:, i] = f * dBb[i]
-            dJ[:, i] = f * ddBb[i] * dq[i]
-            G = _mm(J, Rm)
-            dG = _mm(dJ, Rm) + _mm(J, dR)
-            Mb += m1 * _mm(G.T.copy(), G)
-            Cb += m1 * _mm(G.T.copy(), dG)
-            gb += m1 * g * G[2]
-            # rod centre of mass B + L/2 u
-            J = np.zeros((3, 12))
-            dJ = np.zeros((3, 12))
-            J[:, i] = dBb[i]
-            J[:, 3 + i] = hL * ua[i]
-            J[:, 6 + i] = hL * ub[i]
-            dJ[:, i] = ddBb[i] * dq[i]
-            dJ[:, 3 + i] = hL * (uaa[i] * da[i] + uab[i] * db[i])
-            dJ[:, 6 + i] = hL * (uab[i] * da[i] + ubb[i] * db[i])
-            G = _mm(J, Rm)
-            dG = _mm(dJ, Rm) + _mm(J, dR)
-            Mb += m2 * _mm(G.T.copy(), G)
-            Cb += m2 * _mm(G.T.copy(), dG)
-            gb += m2 * g * G[2]
-            # rod rotation, body frame ω = (ȧ sin b, ȧ cos b, ḃ)
-            sb, cb = math.sin(b[i]), math.cos(b[i])
-            JR = np.zeros((3, 12))
-            dJR = np.zeros((3, 12))
-            JR[0, 3 + i] = sb
-            JR[1, 3 + i] = cb
-            JR[2, 6 + i] = 1.0
-            dJR[0, 3 + i] = cb * db[i]
-            dJR[1, 3 + i] = -sb * db[i]
-            GR = _mm(JR, Rm)
-            dGR = _mm(dJR, Rm) + _mm(JR, dR)
-            w = _mv(GR, dq)
-            Mb += _mm(GR.T.copy(), _mm(I2, GR))
-            Cb += _mm(GR.T.copy(), _mm(I2, dGR) - _mm(_skew(_mv(I2, w)), GR))
+            _acc_point(Mb, Cb, gb, m1, g, f, dBb[i], ddBb[i], dq[i], i)
             if rus:
-                JR = np.zeros((3, 12))
-                JR[1, i] = 1.0
-                GR = _mm(JR, Rm)
-                dGR = _mm(JR, dR)
-                w = _mv(GR, dq)
-                Mb += _mm(GR.T.copy(), _mm(I1, GR))
-                Cb += _mm(GR.T.copy(), _mm(I1, dGR) - _mm(_skew(_mv(I1, w)), GR))
-        J = np.zeros((3, 12))
-        J[:, 9:12] = np.eye(3)
-        G = _mm(J, Rm)
-        dG = _mm(J, dR)
-        Mb += mp * _mm(G.T.copy(), G)
-        Cb += mp * _mm(G.T.copy(), dG)
-        gb += mp * g * G[2]
+                Mb[i, i] += I1[1, 1]            # arm spin about its joint axis (ω = q̇ ŷ)
+            for k in range(3):
+                for j in range(3):
+                    G[k, j] = dBb[i, k] * Rm[i, j] + hL * (ua[i, k] * Rm[3 + i, j] + ub[i, k] * Rm[6 + i, j])
+                    dG[k, j] = (ddBb[i, k] * dq[i] * Rm[i, j]
+                                + hL * ((uaa[i, k] * da[i] + uab[i, k] * db[i]) * Rm[3 + i, j]
+                                        + (uab[i, k] * da[i] + ubb[i, k] * db[i]) * Rm[6 + i, j]
+                                        + ua[i, k] * dR[3 + i, j] + ub[i, k] * dR[6 + i, j]))
+            _acc_trans(Mb, Cb, gb, m2, g, G, dG)
+            sb, cb = math.sin(b[i]), math.cos(b[i])
+            for j in range(3):
+                G[0, j] = sb * Rm[3 + i, j]
+                G[1, j] = cb * Rm[3 + i, j]
+                G[2, j] = Rm[6 + i, j]
+                dG[0, j] = cb * db[i] * Rm[3 + i, j] + sb * dR[3 + i, j]
+                dG[1, j] = -sb * db[i] * Rm[3 + i, j] + cb * dR[3 + i, j]
+                dG[2, j] = dR[6 + i, j]
+            _acc_rot(Mb, Cb, I2, G, dG, dq)
+        _acc_trans(Mb, Cb, gb, mp, g, Rm[9:12], dR[9:12])
         return Mb, Cb, gb, Rm, s, ds, True, ca_max, cp
     # model 2: s = [q, P]; f_i = L² − |w_i|², Φ_P = −2 W
     W = np.zeros((3, 3))
@@ -318,33 +332,13 @@ def kernel(p, model, q, dq):
         dPhi[i, 3:6] = -2.0 * dw
     dR = np.zeros((6, 3))
     dR[3:, :] = -_solve(Phi[:, 3:], _mm(dPhi, Rm))
+    f = 0.5 if rus else 1.0
     for i in range(3):
-        for mass, f in ((m1, 0.5 if rus else 1.0), (0.5 * m2, 1.0)):
-            J = np.zeros((3, 6))
-            dJ = np.zeros((3, 6))
-            J[:, i] = f * dBb[i]
-            dJ[:, i] = f * ddBb[i] * dq[i]
-            G = _mm(J, Rm)
-            dG = _mm(dJ, Rm) + _mm(J, dR)
-            Mb += mass * _mm(G.T.copy(), G)
-            Cb += mass * _mm(G.T.copy(), dG)
-            gb += mass * g * G[2]
+        _acc_point(Mb, Cb, gb, m1, g, f, dBb[i], ddBb[i], dq[i], i)
+        _acc_point(Mb, Cb, gb, 0.5 * m2, g, 1.0, dBb[i], ddBb[i], dq[i], i)
         if rus:
-            JR = np.zeros((3, 6))
-            JR[1, i] = 1.0
-            GR = _mm(JR, Rm)
-            dGR = _mm(JR, dR)
-            w = _mv(GR, dq)
-            Mb += _mm(GR.T.copy(), _mm(I1, GR))
-            Cb += _mm(GR.T.copy(), _mm(I1, dGR) - _mm(_skew(_mv(I1, w)), GR))
-    J = np.zeros((3, 6))
-    J[:, 3:6] = np.eye(3)
-    G = _mm(J, Rm)
-    dG = _mm(J, dR)
-    mP = mp + 1.5 * m2
-    Mb += mP * _mm(G.T.copy(), G)
-    Cb += mP * _mm(G.T.copy(), dG)
-    gb += mP * g * G[2]
+            Mb[i, i] += I1[1, 1]
+    _acc_trans(Mb, Cb, gb, mp + 1.5 * m2, g, Rm[3:6], dR[3:6])
     return Mb, Cb, gb, Rm, s, ds, True, ca_max, cp
 
 

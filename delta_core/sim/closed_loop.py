@@ -104,18 +104,15 @@ def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P
     q = np.tile(st0.q, (K, 1))
     state = PlantState(0.0, q, np.zeros_like(q))
     controller.reset()
-    Q, DQ, S, DS, TAU, W = [], [], [], [], [], []
+    Q, DQ, TAU, W = [], [], [], []
     wall0 = time.perf_counter()
     for k in range(n):
         tk = t[k]
         state = PlantState(tk, state.q, state.dq)
         tau = controller.update(tk, JointTarget(qd[k], dqd[k], ddqd[k]), JointMeasurement(state.q, state.dq))
         tau = np.broadcast_to(tau, state.q.shape)
-        Q.append(state.q)
-        DQ.append(state.dq)
-        s, ds = plant.observe(state)
-        S.append(s)
-        DS.append(ds)
+        Q.append(state.q.copy())
+        DQ.append(state.dq.copy())
         TAU.append(plant._saturate(tau))
         if "W" in controller._state:
             W.append(np.broadcast_to(controller._state["W"], (K, 3, 3)).copy())
@@ -124,7 +121,10 @@ def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P
         if progress is not None and (k % 100 == 0 or k + 1 == n):
             progress((k + 1) / n)
     wall = time.perf_counter() - wall0
-    S, DS = np.asarray(S), np.asarray(DS)                     # (T, K, n)
+    # dependent coordinates of every recorded state at once (batched closed form)
+    Qa, DQa = np.asarray(Q), np.asarray(DQ)                   # (T, K, 3)
+    S, DS = plant.observe(PlantState(0.0, Qa.reshape(-1, 3), DQa.reshape(-1, 3)), batched=True)
+    S, DS = S.reshape(n, K, -1), DS.reshape(n, K, -1)
     rf, rv = plant.residuals(S.reshape(-1, S.shape[-1]), DS.reshape(-1, S.shape[-1]))
     RF, RV = rf.reshape(n, K).max(axis=1), rv.reshape(n, K).max(axis=1)
     X = S[..., -3:]

@@ -115,10 +115,14 @@ class Plant:
         single = np.ndim(state.q) == 1
         return (st.s[0], st.ds[0]) if single else (st.s, st.ds)
 
-    def observe(self, state: PlantState):
-        """(s, ṡ) in the model layout, (K, n) each — the compiled kernel when available."""
+    def observe(self, state: PlantState, batched: bool = False):
+        """(s, ṡ) in the model layout, (K, n) each.
+
+        One state: the compiled kernel; ``batched=True`` (many states, e.g. a
+        whole recorded run): the vectorised closed form.
+        """
         q, dq = np.atleast_2d(state.q), np.atleast_2d(state.dq)
-        if not (compiled.HAVE_NUMBA and self.use_compiled):
+        if batched or not (compiled.HAVE_NUMBA and self.use_compiled):
             st = mixed_state(self.desc, self.model, q, dq)
             return st.s, st.ds
         K = q.shape[0]
@@ -182,7 +186,9 @@ class Plant:
         """Advance by dt with τ held constant (zero-order hold)."""
         single = np.ndim(state.q) == 1
         q, dq = np.atleast_2d(state.q).astype(float), np.atleast_2d(state.dq).astype(float)
-        tau = self._saturate(np.broadcast_to(np.asarray(tau, dtype=float), q.shape))
+        tau = np.broadcast_to(np.asarray(tau, dtype=float), q.shape)
+        if self.torque_limit is not None:
+            tau = self._saturate(tau)
         check_finite("torque", tau)
         if not (dt > 0 and np.isfinite(dt)):
             raise InputError("dt", f"must be a positive time step, got {dt!r}")
@@ -228,7 +234,10 @@ class Plant:
         h = dt / self.substeps
         q, dq = q.copy(), dq.copy()
         for _ in range(self.substeps):
-            d3 = np.stack([self._disturbance_rows(t + c * h, K) for c in (0.0, 0.5, 1.0)], axis=1)
+            if self.disturbance is None:
+                d3 = np.zeros((K, 3, self._n))
+            else:
+                d3 = np.stack([self._disturbance_rows(t + c * h, K) for c in (0.0, 0.5, 1.0)], axis=1)
             for k in range(K):
                 q[k], dq[k] = compiled.rk4_step(p, self.model, q[k], dq[k], np.ascontiguousarray(tau[k]),
                                                 float(scale[k]), np.ascontiguousarray(d3[k]), h)
