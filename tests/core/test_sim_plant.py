@@ -314,3 +314,63 @@ def test_plant_refuses_bad_parameters_and_inputs():
         p.step(st, np.zeros(3), 0.0)
     with pytest.raises(InputError, match="disturbance"):
         Plant(d, disturbance=lambda t: np.zeros(5)).acceleration(0.0, st.q[None], st.dq[None], np.zeros(3))
+
+
+# --------------------------------------------------------------------------- singular configurations
+# A state of the free 3RUS (gravity, no torque) reached from rest-at-home-plus-velocity by the
+# adaptive plant (t = 0.5 s of such a run): well conditioned here (active 107, passive 25), it
+# runs into a forward (type-2) singularity ~50 ms later (passive conditioning → ∞ at ≈ 0.57 s).
+INTO_SINGULARITY = PlantState(0.0, np.array([1.9304183075821653, 2.382032626814294, 2.1437024604143224]),
+                              np.array([2.953835920059123, 0.33588035218881546, 7.074096596893269]))
+
+
+def _refused_or_energy_kept(plant, steps, dt):
+    """Step the free robot; a typed refusal is fine, otherwise T + π must be conserved."""
+    from delta_core.errors import SingularityError
+
+    st = INTO_SINGULARITY
+    plant.check_configuration(st)
+    E0 = plant.energy(st)
+    worst = 0.0
+    try:
+        for _ in range(steps):
+            st = plant.step(st, np.zeros(3), dt)
+            worst = max(worst, abs(plant.energy(st) - E0))
+    except SingularityError:
+        return None
+    return worst
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "BUG: Plant.step (RK4) integrates straight through a forward singularity without a word: "
+    "the free 3RUS's energy jumps by ~1.1e3 J within 1 ms at t ≈ 0.552 s (passive conditioning "
+    "~3e3, later inf), i.e. FK switches branch; step() only refuses non-finite states and never "
+    "calls check_configuration()"))
+def test_rk4_plant_refuses_a_forward_singularity_or_conserves_energy():
+    worst = _refused_or_energy_kept(Plant(load_robot("3rus")), 80, 1e-3)
+    assert worst is None or worst < 1e-3, f"energy changed by {worst:.4g} J without an error"
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "BUG: Plant.step(method='adaptive') hangs on the same approach to a forward singularity "
+    "(DOP853 keeps shrinking its step: > 150 s for 0.1 s of motion; a 3-robot batch ended with a "
+    "raw numpy LinAlgError after ~300 s) instead of a prompt SingularityError"))
+def test_adaptive_plant_refuses_a_forward_singularity_promptly():
+    import signal
+
+    class Hung(Exception):
+        pass
+
+    def alarm(*_):
+        raise Hung()
+
+    old = signal.signal(signal.SIGALRM, alarm)
+    signal.setitimer(signal.ITIMER_REAL, 5.0)      # a correct refusal takes well under a second
+    try:
+        worst = _refused_or_energy_kept(Plant(load_robot("3rus"), method="adaptive"), 1, 0.1)
+    except Hung:
+        pytest.fail("Plant.step(method='adaptive') still running after 5 s for 0.1 s of motion")
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
+    assert worst is None or worst < 1e-3, f"energy changed by {worst:.4g} J without an error"
