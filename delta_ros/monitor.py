@@ -85,6 +85,11 @@ class Monitor(Node):
         return self.windows[0][0] if self.windows else None
 
     @property
+    def end_ns(self) -> int | None:
+        """Absolute end of the trajectory (its last point)."""
+        return max((s + int(p.t_ns[-1]) for s, p in self.windows), default=None)
+
+    @property
     def last_time_s(self) -> float:
         if not self.pose_t or self.origin_ns is None:
             return 0.0
@@ -115,7 +120,9 @@ class Monitor(Node):
 
     def summary(self, t_from_s: float = 1.0) -> dict:
         t, P, Pd = self.platform_track()
-        sel = t >= t_from_s - 1e-12
+        # scored: from t_from to the end of the trajectory (not the hold before or after it)
+        t_end = (self.end_ns - self.origin_ns) * 1e-9 if self.windows else 0.0
+        sel = (t >= t_from_s - 1e-12) & (t <= t_end + 1e-12)
         out = {"max_platform_error": None, "rms_platform_error": None,
                "max_joint_error": None, "rms_joint_error": None, "samples_scored": int(sel.sum())}
         if sel.any():
@@ -125,7 +132,7 @@ class Monitor(Node):
         if self.error_t and self.origin_ns is not None:
             E = np.array(self.error_v, dtype=float)
             te = (np.array(self.error_t, dtype=np.int64) - self.origin_ns) * 1e-9
-            m = te >= t_from_s - 1e-12
+            m = (te >= t_from_s - 1e-12) & (te <= (self.end_ns - self.origin_ns) * 1e-9 + 1e-12)
             if m.any():
                 ej = np.abs(E[m, 0:3])
                 out["max_joint_error"] = float(ej.max())

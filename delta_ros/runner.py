@@ -98,7 +98,10 @@ def node_parameters(opts: RunOptions) -> dict:
     gen = dict(robot=opts.robot, path=opts.path, period_s=float(opts.period_s),
                duration_s=float(opts.duration_s), sample_rate_hz=float(opts.rate_hz),
                # long runs go out in 1 s windows (small messages, bounded memory)
-               window_s=1.0 if n_samples > 5000 else 0.0, use_sim_time=sim_time)
+               window_s=1.0 if n_samples > 5000 else 0.0, use_sim_time=sim_time,
+               # wall clock: the runner starts it once the robot is up (and a little ahead,
+               # so that IK and controller have it before its first point)
+               autostart=sim_time or opts.mode == "hardware", start_delay_s=0.0 if sim_time else 0.3)
     params = {
         "trajectory_generator": gen,
         "inverse_kinematics": dict(robot=opts.robot, use_sim_time=sim_time),
@@ -107,9 +110,14 @@ def node_parameters(opts: RunOptions) -> dict:
         params["controller"] = dict(robot=opts.robot, controller=opts.controller,
                                     design_model=int(opts.design_model), gains=opts.gains,
                                     # lock step: wait for the trajectory instead of holding
-                                    hold_without_trajectory=not sim_time, use_sim_time=sim_time)
+                                    hold_without_trajectory=not sim_time, use_sim_time=sim_time,
+                                    # an overloaded machine lags behind real time: refuse only
+                                    # states that are really old
+                                    max_state_age_s=0.5 if sim_time else 5.0)
         sim = dict(robot=opts.robot, rate_hz=float(opts.rate_hz), clock=opts.clock,
-                   perturbed=bool(opts.perturbed), duration_s=float(opts.duration_s),
+                   perturbed=bool(opts.perturbed),
+                   # wall clock: the runner stops it when the path has been run
+                   duration_s=float(opts.duration_s) if sim_time else 0.0,
                    marker_rate_hz=20.0 if opts.record else 0.0)
         if opts.start is not None:
             sim["initial_position"] = [float(x) for x in opts.start]
@@ -119,6 +127,9 @@ def node_parameters(opts: RunOptions) -> dict:
         # robot put at home by hand) starts at the home pose
         params["stepper_bridge"] = dict(robot=opts.robot, autostart=True,
                                         home_on_activate=opts.mode == "emulated",
+                                        # an emulator sharing a loaded machine with the pipeline
+                                        # may see late heartbeats; a real board keeps the default
+                                        **({"watchdog_s": 1.0} if opts.mode == "emulated" else {}),
                                         **({"port": opts.port} if opts.port else {}))
     return params
 
@@ -309,7 +320,7 @@ def run(opts: RunOptions, context=None) -> RunResult:
             for name in upstream:
                 children.start(name)
         else:
-            add(TrajectoryGeneratorNode, "trajectory_generator")
+            gen = add(TrajectoryGeneratorNode, "trajectory_generator")
             add(InverseKinematicsNode, "inverse_kinematics")
             ctrl = add(ControllerNode, "controller") if "controller" in params else None
         if "stepper_bridge" in params:
@@ -324,8 +335,11 @@ def run(opts: RunOptions, context=None) -> RunResult:
                 if not bridge.active:
                     raise RunError(f"the stepper bridge could not open the board on "
                                    f"{params['stepper_bridge'].get('port')}: see the log above")
-        # the joint trajectory must be in place before the plant starts (lock step)
-        spin_until(lambda: monitor.joint_trajectories, 60.0, "the joint trajectory")
+        # sim clock: the joint trajectory must be in place before the plant starts (lock step);
+        # wall clock: the robot comes up first, held by the controller, then the path starts
+        wall_start = opts.clock == "wall" and "controller" in params
+        if not wall_start:
+            spin_until(lambda: monitor.joint_trajectories, 60.0, "the joint trajectory")
         if "controller" in params:
             if opts.processes:
                 spin_until(lambda: monitor.count_subscribers("joint_states") >= 1
@@ -333,8 +347,20 @@ def run(opts: RunOptions, context=None) -> RunResult:
                            "the controller to connect")
                 children.start("simulator")
             else:
-                spin_until(lambda: bool(ctrl._segments), 30.0, "the controller to take the trajectory")
+                if not wall_start:
+                    spin_until(lambda: bool(ctrl._segments), 30.0, "the controller to take the trajectory")
                 sim = add(SimulatorNode, "simulator")
+        if wall_start:
+            spin_until(lambda: monitor.error_t, 60.0, "the controller to hold the robot")
+            if opts.processes:
+                from std_srvs.srv import Trigger
+                cli = monitor.create_client(Trigger, "/trajectory_generator/start")
+                spin_until(cli.service_is_ready, 30.0, "the trajectory generator's ~/start")
+                fut = cli.call_async(Trigger.Request())
+                spin_until(fut.done, 30.0, "the trajectory generator to start")
+            else:
+                gen.start()
+            spin_until(lambda: monitor.joint_trajectories, 60.0, "the joint trajectory")
         wall0 = time.perf_counter()
         expected = opts.duration_s
         limit = opts.timeout_s or (expected * 4 + 60.0 if opts.clock == "wall" else 600.0 + 20 * expected)
@@ -345,16 +371,14 @@ def run(opts: RunOptions, context=None) -> RunResult:
             st = monitor.diagnostics.get("/stepper_bridge")
             if st is None:
                 return False
-            v = dg.values_of(st)
-            return v.get("streaming") == "False" and (int(v.get("trajectories", 0)) > 0
-                                                      or int(v.get("refused", 0)) > 0)
+            return dg.values_of(st).get("finished") == "True"
 
         def finished():
-            if sim is not None:
-                return sim.done
             if "simulator" not in params:
                 return bridge_done()
-            return monitor.last_time_s >= expected - 1e-9 and monitor.origin_ns is not None
+            if sim is not None and opts.clock == "sim":
+                return sim.done
+            return monitor.origin_ns is not None and monitor.last_time_s >= expected - 1e-9
 
         while not finished():
             if children is not None:
@@ -370,6 +394,8 @@ def run(opts: RunOptions, context=None) -> RunResult:
             status.show(f"t = {t:7.3f}/{expected:g} s  cycles {n}  {n / el if el > 0 else 0:7.0f}/s  "
                         f"wall {el:6.1f} s" + (f"  joint error {e:.2e}" if e is not None else ""))
         wall = time.perf_counter() - wall0
+        if sim is not None:
+            sim.stop()                    # (wall clock: it would run on)
         if "stepper_bridge" in params:
             spin_until(bridge_done, 60.0 + 2 * expected, "the stepper bridge to finish")
             if children is not None:       # one more diagnostics round with the final counts
@@ -435,15 +461,17 @@ def _summarise(opts: RunOptions, monitor, sim, bridge, wall: float) -> dict:
             lat99 = float(v["latency_p99_ms"]) if v.get("latency_p99_ms") else None
     if opts.clock == "sim" and missed is None and "simulator" in node_parameters(opts):
         missed = 0                                       # lock step cannot miss
-    steps_c = steps_e = None
+    steps_c = steps_e = bridge_error = None
     if bridge is not None:
         steps_c, steps_e = bridge.steps_commanded, bridge.steps_executed
+        bridge_error = bridge.worker.last_error if bridge.worker is not None else None
     else:
         st = monitor.diagnostics.get("/stepper_bridge")
         if st is not None:
             v = dg.values_of(st)
             steps_c = int(v["steps_commanded"]) if v.get("steps_commanded") else None
             steps_e = int(v["steps_executed"]) if v.get("steps_executed") else None
+            bridge_error = v.get("error")
     out = {
         "mode": opts.mode, "robot": opts.robot, "controller": opts.controller,
         "design_model": opts.design_model, "gains": opts.gains, "perturbed": opts.perturbed,
@@ -457,6 +485,8 @@ def _summarise(opts: RunOptions, monitor, sim, bridge, wall: float) -> dict:
         "latency_p50_ms": lat50, "latency_p99_ms": lat99,
         "steps_commanded": steps_c, "steps_executed": steps_e,
     }
+    if "stepper_bridge" in node_parameters(opts):
+        out["bridge_error"] = bridge_error or None
     if opts.record:
         out["record"] = str(opts.record)
     return out
@@ -481,6 +511,8 @@ def format_summary(s: dict) -> str:
     ]
     if s["steps_commanded"] is not None:
         lines.append(f"  steps commanded {s['steps_commanded']}, executed {s['steps_executed']}")
+    if s.get("bridge_error"):
+        lines.append(f"  stepper bridge: {s['bridge_error']}")
     if s.get("record"):
         lines.append(f"  recorded to {s['record']}")
     return "\n".join(lines)

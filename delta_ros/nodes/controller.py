@@ -88,8 +88,14 @@ def build_config(v) -> ControllerConfig:
         data = {f.name: getattr(gains, f.name) for f in fields(gains)}
         data.update(over)
         gains = load_gains(name, desc, dm, data)
-    return ControllerConfig(desc, make_controller(name, desc, dm, gains), float(v["max_state_age_s"]),
-                            bool(v["hold_without_trajectory"]))
+    ctrl = make_controller(name, desc, dm, gains)
+    # warm-up at home (first calls are slow: a real-time loop must not pay that in cycle 1)
+    from delta_core.kinematics import inverse_kinematics
+    q = inverse_kinematics(desc, np.asarray(desc.home, float)).q
+    z = np.zeros(3)
+    ctrl.update(0.0, JointTarget(q, z, z), JointMeasurement(q, z))
+    ctrl.reset()
+    return ControllerConfig(desc, ctrl, float(v["max_state_age_s"]), bool(v["hold_without_trajectory"]))
 
 
 class ControllerNode(Node):
@@ -155,6 +161,8 @@ class ControllerNode(Node):
                 seg = (start, sp)
         if seg is not None:
             return seg[1].evaluate(t_ns - seg[0])
+        if self._hold is None and self.cfg.hold_without_trajectory and self._pending is not None:
+            self._hold = self._pending[1].copy()     # nothing active yet: hold where we are
         if self._hold is not None:
             z = np.zeros(3)
             return self._hold.copy(), z, z.copy()
@@ -220,8 +228,6 @@ class ControllerNode(Node):
             return
         if self._last_ns is not None and t_ns == self._last_ns:
             return                       # a re-sent state already answered
-        if self._hold is None and not self._segments and self.cfg.hold_without_trajectory:
-            self._hold = q.copy()
         self._pending = (t_ns, q, dq)
         self._answer()
 

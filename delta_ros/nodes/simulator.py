@@ -10,8 +10,11 @@ platform centre in ``base``) and ``robot_markers``
 
 Clock modes (parameter ``clock``):
   wall  a steady timer at ``rate_hz`` steps the plant by one period with the
-        latest command held (zero-order hold); a period that ends with no new
-        command since the last state is a *missed cycle*.
+        latest command held (zero-order hold).  Cycle k is *missed* when the
+        command answering state k has not arrived by the next tick or took
+        longer than one period; the loop latency is the wall time from
+        publishing a state to receiving its command.  Ticks that fire late
+        (an overloaded machine) are recorded as ``tick_lateness_s``.
   sim   lock step: publishes ``/clock`` and the state at t_k, waits for one
         command, integrates one period, publishes t_k+1, ... — deterministic
         and as fast as the machine allows.  The other nodes run with
@@ -44,6 +47,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from .. import diagnostics as dg
 from ..convert import seconds_to_ns, time_msg
 from ..launching import run_node
+from ..loop_timing import LoopAccounting
 from ..params import Param, ParameterSet, robot_param
 from ..qos import control_qos
 from ..validation import MessageError, Refusals, float_array
@@ -81,7 +85,8 @@ def build_config(v) -> SimulatorConfig:
     P0 = v["initial_position"]
     if not P0:
         P0 = default_start(desc) or desc.home
-    plant.initial_state(P0)                       # refuses an unreachable start point
+    st = plant.initial_state(P0)                  # refuses an unreachable start point
+    plant.step(st, np.zeros(3), 1e-4)             # warm-up: no first-cycle latency spike
     period_ns = seconds_to_ns(1.0 / v["rate_hz"])
     if abs(period_ns * v["rate_hz"] - 1e9) > 1e-3:
         raise ValueError(f"rate_hz {v['rate_hz']} has no whole-nanosecond period")
@@ -135,6 +140,10 @@ class SimulatorNode(Node):
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", control_qos())
         self.diag_pub = self.create_publisher(DiagnosticArray, dg.TOPIC, 10)
         self.create_subscription(Float64MultiArray, "effort_commands", self._on_command, control_qos())
+        self._ident_sub = None        # tracking_error, in wall mode only (see start)
+        # a tick only marks the step due; the step runs from this guard condition, i.e. after
+        # the commands that are already waiting (rclpy runs a node's timers before its subscriptions)
+        self._step_guard = self.create_guard_condition(self._on_step_due)
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
@@ -163,12 +172,13 @@ class SimulatorNode(Node):
         self.waiting = False
         self.done = False
         self.cycles = 0
-        self.missed = 0
         self.commands = 0
-        self.latencies_s = []          # wall time from a state's publication to its command
+        self.timing = LoopAccounting()  # wall mode: latency and missed cycles, command by command
         self.tick_lateness_s = []      # wall mode: how late each tick fired
         self._pub_wall = None
         self._got_command = False
+        self._tau_values = None        # the applied command's values (None: no command yet)
+        self._tick_due = False
         self._last_marker = -1e9
         self.last_error = ""
 
@@ -178,15 +188,29 @@ class SimulatorNode(Node):
         self.running = True
         self._t_start = time.perf_counter()
         if self.cfg.clock == "wall":
-            self._wall_origin_ns = self.get_clock().now().nanoseconds
+            if self._ident_sub is None:
+                # only to tell which state each command answers (see loop_timing)
+                self._ident_sub = self.create_subscription(JointState, "tracking_error",
+                                                           self._on_tracking_error, control_qos(100))
+            # the schedule starts at the first tick the executor runs (not at construction,
+            # which may be long before anything spins): state 0 goes out then
+            self._wall_origin_ns = None
             self._timer = self.create_timer(self.cfg.period_ns * 1e-9, self._on_tick, clock=self._steady)
-            self._publish()
         else:
             self._resend_timer = self.create_timer(self.cfg.resend_period_s, self._on_resend,
                                                    clock=self._steady)
             self._publish()
 
+    @property
+    def missed(self) -> int:
+        return self.timing.missed if self.cfg.clock == "wall" else 0
+
+    @property
+    def latencies_s(self) -> list:
+        return self.timing.latencies_s
+
     def stop(self) -> None:
+        self.timing.settle()
         for t in (self._timer, self._resend_timer):
             if t is not None:
                 self.destroy_timer(t)
@@ -210,6 +234,8 @@ class SimulatorNode(Node):
     # -- time ---------------------------------------------------------------------------
     @property
     def t_ns(self) -> int:
+        """Stamp of the current state: k periods after the origin (the sim clock's 0, or the
+        wall time of the first tick) — the plant's own time, also when ticks run late."""
         if self.cfg.clock == "sim":
             return self.k * self.cfg.period_ns
         return self._wall_origin_ns + self.k * self.cfg.period_ns
@@ -242,12 +268,11 @@ class SimulatorNode(Node):
         except MessageError as exc:
             self.refusals.refuse("effort_commands", exc)
             return
-        now = time.perf_counter()
-        if self._pub_wall is not None and not self._got_command:
-            self.latencies_s.append(now - self._pub_wall)
         self.commands += 1
         self.tau = tau
         if self.cfg.clock == "wall":
+            self._tau_values = tuple(msg.data)
+            self.timing.command_received(self._tau_values, time.perf_counter())
             self._got_command = True
             return
         if self.done:
@@ -261,20 +286,34 @@ class SimulatorNode(Node):
         if self._step():
             self._publish()
 
+    def _on_tracking_error(self, msg: JointState) -> None:
+        if self.cfg.clock == "wall" and len(msg.effort) >= 3:
+            from ..validation import stamp_ns
+            self.timing.command_identified(tuple(msg.effort[:3]), stamp_ns(msg.header.stamp))
+
     def _on_resend(self) -> None:
         if self.running and self.waiting and not self.done and self._pub_wall is not None \
                 and time.perf_counter() - self._pub_wall >= self.cfg.resend_period_s:
             self._publish(resend=True)
 
     def _on_tick(self) -> None:
-        # lateness against the ideal schedule of the steady timer
-        now = time.perf_counter()
-        ideal = self._t_start + (self.k + 1) * self.cfg.period_ns * 1e-9
-        self.tick_lateness_s.append(now - ideal)
-        if self.done:
+        if self._wall_origin_ns is None:
+            self._wall_origin_ns = self.get_clock().now().nanoseconds
+            self._t_start = time.perf_counter()
+            self._publish()
             return
-        if not self._got_command:
-            self.missed += 1
+        # lateness against the ideal time of tick k+1 on the steady schedule
+        now = time.perf_counter()
+        self.tick_lateness_s.append(now - (self._t_start + (self.k + 1) * self.cfg.period_ns * 1e-9))
+        if not self.done:
+            self._tick_due = True
+            self._step_guard.trigger()
+
+    def _on_step_due(self) -> None:
+        if not self._tick_due or self.done or not self.running:
+            return
+        self._tick_due = False
+        self.timing.step_applied(self.t_ns, self._tau_values, time.perf_counter())
         if self._step():
             self._publish()
 
@@ -283,6 +322,7 @@ class SimulatorNode(Node):
         cfg = self.cfg
         if cfg.duration_ns and self.k * cfg.period_ns >= cfg.duration_ns:
             self.done = True
+            self.timing.settle()
         q, dq = self.state.q, self.state.dq
         ms = mixed_state(cfg.desc, 1, q[None], dq[None])
         s, ds = ms.s[0], ms.ds[0]
@@ -302,6 +342,8 @@ class SimulatorNode(Node):
             self.waiting = True
         self._got_command = False
         self._pub_wall = time.perf_counter()
+        if cfg.clock == "wall":
+            self.timing.state_published(self.t_ns, self._pub_wall)
         self.state_pub.publish(js)
         if cfg.marker_period_s and self._pub_wall - self._last_marker >= cfg.marker_period_s:
             self._last_marker = self._pub_wall
@@ -340,6 +382,8 @@ class SimulatorNode(Node):
 
     def _publish_diagnostics(self) -> None:
         level = dg.ERROR if self.last_error else dg.OK
+        if self.running:
+            self.timing.settle(time.perf_counter())
         lat = np.asarray(self.latencies_s[-5000:])
         self.diag_pub.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
             self.get_fully_qualified_name(), level, self.last_error or

@@ -61,12 +61,14 @@ class BridgeConfig:
     target_time_s: float
     state_period_s: float
     home_on_activate: bool
+    watchdog_s: float
 
 
 def build_config(v) -> BridgeConfig:
     return BridgeConfig(load_robot(v["robot"]), v["port"], int(v["baudrate"]), bool(v["time_scale"]),
                         float(v["approach_time_s"]), float(v["target_time_s"]),
-                        1.0 / float(v["state_rate_hz"]), bool(v["home_on_activate"]))
+                        1.0 / float(v["state_rate_hz"]), bool(v["home_on_activate"]),
+                        float(v["watchdog_s"]))
 
 
 class _BoardWorker:
@@ -76,8 +78,8 @@ class _BoardWorker:
         from hardware import Board, BoardConfig
         self.cfg = cfg
         self.log = logger
-        self.board = Board(cfg.port, BoardConfig.from_description(cfg.desc), robot=cfg.desc,
-                           baudrate=cfg.baudrate)
+        self.board = Board(cfg.port, BoardConfig.from_description(cfg.desc, watchdog_s=cfg.watchdog_s),
+                           robot=cfg.desc, baudrate=cfg.baudrate)
         self.q: queue.Queue = queue.Queue()
         self.status = None               # latest BoardStatus
         self.status_time = 0.0
@@ -88,7 +90,8 @@ class _BoardWorker:
         self.trajectories_done = 0
         self.refused = 0
         self.last_error = ""
-        self.busy = False
+        self._outstanding = 0
+        self._lock = threading.Lock()
         self.exec0 = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="stepper-bridge", daemon=True)
@@ -98,11 +101,16 @@ class _BoardWorker:
     def call(self, fn, timeout: float = 10.0):
         """Run ``fn(board)`` in the worker thread and return its result (or raise its error)."""
         fut: Future = Future()
-        self.q.put((fn, fut))
+        self._put(fn, fut)
         return fut.result(timeout=timeout)
 
     def post(self, fn) -> None:
-        self.q.put((fn, None))
+        self._put(fn, None)
+
+    def _put(self, fn, fut) -> None:
+        with self._lock:
+            self._outstanding += 1
+        self.q.put((fn, fut))
 
     def close(self) -> None:
         self._stop.set()
@@ -110,7 +118,7 @@ class _BoardWorker:
 
     @property
     def idle(self) -> bool:
-        return not self.busy and self.job is None and not self.pending and self.q.empty()
+        return self._outstanding == 0 and self.job is None and not self.pending
 
     # -- worker thread --------------------------------------------------------------------
     def _loop(self) -> None:
@@ -120,7 +128,6 @@ class _BoardWorker:
             except queue.Empty:
                 fn = fut = None
             if fn is not None:
-                self.busy = True
                 try:
                     res = fn(self.board)
                     if fut is not None:
@@ -131,8 +138,9 @@ class _BoardWorker:
                     else:
                         self.last_error = str(exc)
                         self.log.error(f"board: {exc}")
-                finally:
-                    self.busy = False
+                self._service_job()          # a queued trajectory starts before idle is seen
+                with self._lock:
+                    self._outstanding -= 1
             self._service_job()
             if self.board.state in ("inactive", "active") and \
                     time.monotonic() - self.status_time >= self.cfg.state_period_s:
@@ -149,14 +157,14 @@ class _BoardWorker:
 
     def _service_job(self) -> None:
         if self.job is not None and self.job.finished:
-            job, self.job = self.job, None
             try:
-                job.wait(0.0)
+                self.job.wait(0.0)
             except DeltaError as exc:
                 self.last_error = str(exc)
                 self.log.error(f"trajectory stopped: {exc}")
                 self.pending = []
             self._refresh_executed()
+            self.job = None               # only now: idle implies the counts are final
         if self.job is None and self.pending and self.board.state == "active":
             traj = self.pending.pop(0)
             try:
@@ -201,9 +209,15 @@ class _BoardWorker:
             parts.append(traj)
             # refuse the whole thing before anything moves (limits, rates, torque)
             pos = st.positions_steps
-            for p in parts:
-                pl = board.plan(p, start_positions=pos, time_scale=self.cfg.time_scale)
-                pos = tuple(int(a) + int(b) for a, b in zip(pos, pl.net_steps))
+            try:
+                for p in parts:
+                    pl = board.plan(p, start_positions=pos, time_scale=self.cfg.time_scale)
+                    pos = tuple(int(a) + int(b) for a, b in zip(pos, pl.net_steps))
+            except DeltaError as exc:
+                self.refused += 1
+                self.last_error = f"trajectory refused, nothing sent: {exc}"
+                self.log.error(self.last_error)
+                return
             self.pending.extend(parts)
         self.post(go)
 
@@ -227,6 +241,8 @@ class StepperBridgeNode(LifecycleNode):
             Param("target_time_s", 0.5, "move time of each position target", low=0.01, high=60.0),
             Param("state_rate_hz", 20.0, "joint_states and status polling rate", low=0.1, high=200.0),
             Param("home_on_activate", False, "declare the robot at its home pose when activated"),
+            Param("watchdog_s", 0.15, "the board stops (fault WATCHDOG) when the host's heartbeat "
+                  "lapses this long", low=0.01, high=10.0),
             Param("autostart", False, "configure and activate at start-up"),
         ], build_config, self._apply)
         self.state_pub = self.create_lifecycle_publisher(JointState, "joint_states", control_qos())
@@ -415,7 +431,8 @@ class StepperBridgeNode(LifecycleNode):
                            positions_steps="" if s is None else " ".join(map(str, s.positions_steps)),
                            steps_commanded=w.steps_commanded, steps_executed=w.steps_executed,
                            trajectories=w.trajectories_done, refused=w.refused,
-                           streaming=w.job is not None or bool(w.pending),
+                           streaming=w.job is not None or bool(w.pending), finished=self.finished(),
+                           error=w.last_error,
                            **{k: v for k, v in d.items() if k not in ("port", "state")})
         self.diag_pub.publish(dg.array(self.get_clock().now().to_msg(), st))
 

@@ -52,6 +52,7 @@ class GeneratorConfig:
     v_max: float
     a_max: float
     autostart: bool
+    start_delay_ns: int
 
 
 def _point(v, name, default):
@@ -101,7 +102,7 @@ def build_config(v) -> GeneratorConfig:
         raise ValueError("a path without duration or period needs duration_s > 0 or window_s > 0")
     return GeneratorConfig(desc, path, seconds_to_ns(duration), period_ns, window_ns, lead_ns,
                            v["frame_id"], v["max_velocity_m_s"], v["max_acceleration_m_s2"],
-                           v["autostart"])
+                           v["autostart"], seconds_to_ns(v["start_delay_s"]))
 
 
 class TrajectoryGeneratorNode(Node):
@@ -137,6 +138,8 @@ class TrajectoryGeneratorNode(Node):
             Param("lead_s", 0.0, "publish the next window this long before the current one ends; "
                   "0 = half a window", low=0.0),
             Param("frame_id", "base", "frame of the published trajectory"),
+            Param("start_delay_s", 0.0, "start the path this long after ~/start (receivers hold "
+                  "position until then)", low=0.0, high=3600.0),
             Param("autostart", True, "publish the path when the node starts"),
         ], build_config, self._apply)
         self.pub = self.create_publisher(MultiDOFJointTrajectory, "platform_trajectory", latched_qos())
@@ -157,7 +160,8 @@ class TrajectoryGeneratorNode(Node):
         """Start ``path`` (default: the configured one) now."""
         cfg = self.cfg
         now = self.get_clock().now().nanoseconds
-        self._active = [path or cfg.path, now, cfg.duration_ns if duration_ns is None else duration_ns, 0]
+        t0 = now + cfg.start_delay_ns if path is None else now
+        self._active = [path or cfg.path, t0, cfg.duration_ns if duration_ns is None else duration_ns, 0]
         self._publish_next()
         if cfg.window_ns and self._timer is None:
             self._timer = self.create_timer(max(cfg.period_ns, cfg.lead_ns // 4) * 1e-9, self._on_timer)

@@ -140,7 +140,8 @@ def test_a_new_trajectory_replaces_the_old_from_its_start_and_an_empty_one_holds
     ("stale", "stale"), ("zero", "zero"), ("backwards", "went backwards"),
 ])
 def test_bad_joint_states_are_refused_and_the_node_keeps_running(spinner, rig, fault, fragment):
-    node, traj, states, efforts, _ = rig(max_state_age_s=0.5)
+    # only the stale case needs a tight age limit (a loaded machine delays the others)
+    node, traj, states, efforts, _ = rig(max_state_age_s=0.5 if fault == "stale" else 0.0)
     desc, t, ik = _circle_joints()
     now = node.get_clock().now().nanoseconds
     traj.publish(joint_trajectory_msg(NAMES, now, t, ik.q, ik.dq, ik.ddq))

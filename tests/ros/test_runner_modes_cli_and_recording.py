@@ -1,0 +1,111 @@
+"""The launch-free runner: emulated mode, child processes, wall clock, the CLI contract, MCAP."""
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+from delta_ros.convert import platform_trajectory_msg
+from delta_ros.runner import RunOptions, run
+
+from helpers import Driver, sample_circle
+
+pytestmark = pytest.mark.ros
+KEYS = {"max_platform_error", "rms_platform_error", "cycles", "missed_cycles", "steps_commanded",
+        "steps_executed"}
+
+
+def _cli(*args, timeout=120):
+    return subprocess.run([sys.executable, "-m", "delta_ros.cli", *args], capture_output=True,
+                          text=True, timeout=timeout, env=dict(os.environ))
+
+
+def test_emulated_pipeline_executes_every_commanded_step(ros_context):
+    pytest.importorskip("hardware")
+    s = run(RunOptions(mode="emulated", robot="3rus", duration_s=1.2, status=False),
+            context=ros_context).summary
+    assert s["steps_commanded"] > 10_000                       # approach + one turn of the circle
+    assert s["steps_executed"] == s["steps_commanded"] and s["bridge_error"] is None
+    assert s["max_platform_error"] <= 1e-3 and s["cycles"] == 1200
+
+
+def test_child_processes_run_the_same_deterministic_pipeline(ros_context):
+    kw = dict(mode="sim", robot="3pus", duration_s=0.3, t_from_s=0.1, status=False)
+    one = run(RunOptions(**kw), context=ros_context)
+    many = run(RunOptions(processes=True, **kw), context=ros_context)
+    assert many.summary["cycles"] == one.summary["cycles"] == 300
+    assert np.array_equal(one.t, many.t) and np.array_equal(one.P, many.P)
+
+
+def test_wall_clock_run_of_5_s_at_500_hz(ros_context):
+    s = run(RunOptions(mode="sim", robot="3rus", clock="wall", rate_hz=500.0, duration_s=5.0,
+                       status=False), context=ros_context).summary
+    assert s["cycles"] >= 2500                               # the path, plus holding before it
+    assert 0 <= s["missed_cycles"] <= s["cycles"]
+    assert 0 < s["latency_p50_ms"] <= s["latency_p99_ms"]
+    assert s["wall_time_s"] >= 5.0 - 0.05                      # real time, never faster
+    assert s["max_platform_error"] <= 1e-3
+
+
+def test_the_json_summary_is_one_line_with_the_contract_keys(tmp_path):
+    out = tmp_path / "run.mcap"
+    r = _cli("run", "sim", "--robot", "3pus", "--duration", "0.3", "--from", "0.1", "--json",
+             "--record", str(out))
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.strip().splitlines()
+    assert len(lines) == 1
+    s = json.loads(lines[0])
+    assert KEYS <= set(s) and s["cycles"] == 300 and s["missed_cycles"] == 0
+    assert s["steps_commanded"] is None                        # no board in sim mode
+    # the recording: every topic decodes with an independent reader of our schemas
+    from mcap_ros2.reader import read_ros2_messages
+    counts, types = {}, {}
+    for m in read_ros2_messages(str(out)):
+        counts[m.channel.topic] = counts.get(m.channel.topic, 0) + 1
+        types[m.channel.topic] = m.schema.name
+    assert counts["/joint_states"] == counts["/platform_pose"] == counts["/clock"] == 301
+    assert counts["/effort_commands"] >= 300 and counts["/platform_trajectory"] == 1
+    assert types["/joint_states"] == "sensor_msgs/msg/JointState"
+    assert types["/platform_trajectory"] == "trajectory_msgs/msg/MultiDOFJointTrajectory"
+    assert counts["/robot_markers"] >= 1
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["run", "sim", "--controller", "lqr"], "--controller must be one of"),
+    (["run", "hardware"], "needs --port"),
+    (["run", "sim", "--record", "x.bag"], ".mcap"),
+    (["run", "sim", "--duration", "-1"], "positive"),
+    (["run", "orbit"], "invalid choice"),
+    (["node", "teleporter"], "unknown node"),
+    (["node", "inverse_kinematics", "--ros-args", "-p", "robot:=nope"], "neither a preset"),
+    (["node", "simulator", "--ros-args", "-p", "rate_hz:=500"], "decimal point"),
+    (["run", "sim", "--robot", "nope"], "neither a preset"),
+])
+def test_cli_errors_exit_2_with_one_line(args, fragment):
+    r = _cli(*args, timeout=60)
+    assert r.returncode == 2
+    err = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(err) == 1 and fragment in err[0], r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_a_node_runs_alone_with_ros_arguments(spinner, ros_context):
+    proc = subprocess.Popen([sys.executable, "-m", "delta_ros.cli", "node", "inverse_kinematics",
+                             "--ros-args", "-p", "robot:=3pus", "-r", "joint_trajectory:=ik_out"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=dict(os.environ))
+    try:
+        drv = Driver(ros_context)
+        spinner.add(drv.node)
+        out = drv.listen(JointTrajectory, "ik_out", latched=True)
+        pub = drv.publisher(MultiDOFJointTrajectory, "platform_trajectory", latched=True)
+        t, P, dP, ddP = sample_circle((0, 0, -0.5), 0.05, 1.0, 0.2, 100)
+        pub.publish(platform_trajectory_msg(0, t, P, dP, ddP))
+        spinner.until(lambda: out, 30.0, "the joint trajectory from the child process")
+        assert list(out[0].joint_names) == ["d1", "d2", "d3"] and len(out[0].points) == 21
+    finally:
+        proc.send_signal(2)                    # SIGINT: a clean rclpy shutdown
+        assert proc.wait(timeout=10) == 0
