@@ -330,3 +330,14 @@ def test_simulate_refuses_bad_arguments():
     with pytest.raises(UnreachableError):
         simulate(d, ctl, hold, 0.01, P0=(0.0, 0.0, -3.0))
     assert default_start(d) == (0.31, -0.01, -0.695)
+
+
+def test_saturated_plant_records_and_applies_the_clipped_torque():
+    """With torque_limit the run records the torque actually applied (SPEC §9), clipped per joint."""
+    d = load_robot("3rus")
+    free = simulate(d, make_controller("pd", d), spec_path("3rus"), 0.03, plant=Plant(d))
+    clipped = simulate(d, make_controller("pd", d), spec_path("3rus"), 0.03, plant=Plant(d, torque_limit=20.0))
+    assert np.abs(free.tau).max() > 40.0                     # the start spike exceeds the limit
+    assert np.abs(clipped.tau).max() == pytest.approx(20.0)
+    np.testing.assert_array_equal(clipped.tau[0], np.clip(free.tau[0], -20.0, 20.0))
+    assert np.abs(clipped.q[-1] - free.q[-1]).max() > 1e-4  # and the clipped torque is what moved it
