@@ -378,31 +378,38 @@ def _conditioning(P, C, dBb, Rz, L):
 
 @njit(cache=True)
 def acceleration(p, model, q, dq, tau, scale, d):
-    """q̈ = (scale M̄)⁻¹ (τ − scale (C̄ q̇ + ḡ) − Rᵀ d) for one robot; NaNs where FK fails.
+    """(q̈, worst conditioning) for one robot: q̈ = (scale M̄)⁻¹ (τ − scale (C̄ q̇ + ḡ) − Rᵀ d).
 
-    d: generalized disturbance in the model's coordinate layout (n,).
+    d: generalized disturbance in the model's coordinate layout (n,).  q̈ is NaN
+    where FK fails; the conditioning is max(active, passive) of the state.
     """
     Mb, Cb, gb, Rm, s, ds, ok, ca, cp = kernel(p, model, q, dq)
     if not ok:
-        return np.full(3, np.nan)
+        return np.full(3, np.nan), np.inf
     rhs = (tau - scale * (_mv(Cb, dq) + gb) - _mv(Rm.T.copy(), d)).reshape(3, 1)
-    return _solve(scale * Mb, rhs)[:, 0]
+    return _solve(scale * Mb, rhs)[:, 0], max(ca, cp)
 
 
 @njit(cache=True)
 def rk4_step(p, model, q, dq, tau, scale, d3, h):
-    """One RK4 step of length h with τ held; d3 = d at t, t + h/2, t + h (3, n)."""
+    """One RK4 step of length h with τ held; d3 = d at t, t + h/2, t + h (3, n).
+
+    Returns (q, q̇, worst conditioning over the stages and the end state).
+    """
     k1q = dq
-    k1v = acceleration(p, model, q, dq, tau, scale, d3[0])
+    k1v, c1 = acceleration(p, model, q, dq, tau, scale, d3[0])
     k2q = dq + 0.5 * h * k1v
-    k2v = acceleration(p, model, q + 0.5 * h * k1q, k2q, tau, scale, d3[1])
+    k2v, c2 = acceleration(p, model, q + 0.5 * h * k1q, k2q, tau, scale, d3[1])
     k3q = dq + 0.5 * h * k2v
-    k3v = acceleration(p, model, q + 0.5 * h * k2q, k3q, tau, scale, d3[1])
+    k3v, c3 = acceleration(p, model, q + 0.5 * h * k2q, k3q, tau, scale, d3[1])
     k4q = dq + h * k3v
-    k4v = acceleration(p, model, q + h * k3q, k4q, tau, scale, d3[2])
+    k4v, c4 = acceleration(p, model, q + h * k3q, k4q, tau, scale, d3[2])
     qn = q + h / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
     dqn = dq + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-    return qn, dqn
+    out = kernel(p, model, qn, dqn)
+    worst = max(max(c1, c2), max(c3, c4))
+    worst = max(worst, max(out[7], out[8]) if out[6] else np.inf)
+    return qn, dqn, worst
 
 
 def mixed_matrices_single(desc, model: int, q, dq):

@@ -201,12 +201,24 @@ class Plant:
             from scipy.integrate import solve_ivp
             K = q.shape[0]
 
+            evals = [0]
+
             def rhs(tt, y):
                 yy = y.reshape(2, K, 3)
+                # refuse the approach to a singularity at once: the adaptive step would
+                # otherwise shrink without end
+                self._check_states(tt, yy[0], yy[1])
+                evals[0] += 1
+                if evals[0] > 200_000:
+                    raise SingularityError(f"adaptive integration stalled at t = {tt:.6g} s "
+                                           "(more than 200000 evaluations in one step)")
                 return np.concatenate((yy[1], self.acceleration(tt, yy[0], yy[1], tau))).ravel()
 
-            sol = solve_ivp(rhs, (t, t + dt), np.concatenate((q, dq)).ravel(), method="DOP853",
-                            rtol=self.rtol, atol=self.atol)
+            try:
+                sol = solve_ivp(rhs, (t, t + dt), np.concatenate((q, dq)).ravel(), method="DOP853",
+                                rtol=self.rtol, atol=self.atol)
+            except np.linalg.LinAlgError:
+                raise SingularityError(f"the plant reached a singular configuration near t = {t:.6g} s") from None
             if not sol.success:
                 raise SingularityError(f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}")
             y = sol.y[:, -1].reshape(2, K, 3)
@@ -239,13 +251,35 @@ class Plant:
             else:
                 d3 = np.stack([self._disturbance_rows(t + c * h, K) for c in (0.0, 0.5, 1.0)], axis=1)
             for k in range(K):
-                q[k], dq[k] = compiled.rk4_step(p, self.model, q[k], dq[k], np.ascontiguousarray(tau[k]),
-                                                float(scale[k]), np.ascontiguousarray(d3[k]), h)
+                q[k], dq[k], worst = compiled.rk4_step(p, self.model, q[k], dq[k], np.ascontiguousarray(tau[k]),
+                                                       float(scale[k]), np.ascontiguousarray(d3[k]), h)
+                if not worst <= self._max_cond:
+                    self._refuse(t + h, k, K, worst)
             t = t + h
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
                 raise SingularityError(f"the plant state became non-finite at t = {t:.6g} s "
                                        "(it passed through a singular configuration)")
         return q, dq, t
+
+    @property
+    def _max_cond(self) -> float:
+        return max(self.desc.max_cond_active, self.desc.max_cond_passive)
+
+    def _refuse(self, t, k, K, worst):
+        who = f"the plant's robot {k}" if K > 1 else "the plant"
+        raise SingularityError(f"{who} reached a singular or near-singular configuration "
+                               f"(conditioning {worst:.3g} > {self._max_cond:.3g}) at t = {t:.6g} s; "
+                               "the model is not valid through it")
+
+    def _check_states(self, t, q, dq):
+        """Refuse near-singular states (numpy route and adaptive stages)."""
+        with np.errstate(all="ignore"):
+            P = mixed_state(self.desc, self.model, q, np.zeros_like(q)).P
+            act, pas = conditioning(self.desc, q, P)
+        worst = np.maximum(act.max(axis=-1), pas)
+        if not np.all(worst <= self._max_cond):
+            k = int(np.argmax(~(worst <= self._max_cond)))
+            self._refuse(t, k, q.shape[0], float(worst[k]))
 
     def _rk4_numpy(self, t, q, dq, tau, dt):
         h = dt / self.substeps
@@ -257,6 +291,7 @@ class Plant:
             q = q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
             dq = dq + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
             t = t + h
+            self._check_states(t, q, dq)
         return q, dq, t
 
     def check_configuration(self, state: PlantState) -> None:

@@ -153,7 +153,7 @@ def test_energy_conserved_with_gravity(ref, name, duration):
     assert ref_energy(ref, d, 1, s, ds) == pytest.approx(E[-1, 1], abs=1e-6 * scale[1])
 
 
-@pytest.mark.parametrize("name,offset,duration", (("3rus", (0.8, -0.5, 0.3), 0.5), ("3pus", (1.0, -2.0, 0.5), 0.5)))
+@pytest.mark.parametrize("name,offset,duration", (("3rus", (0.8, -0.5, 0.3), 0.5), ("3pus", (1.0, -2.0, 0.5), 0.35)))  # 3PUS: a rod nears horizontal (conditioning > 1e3) at 0.42 s
 def test_work_of_a_constant_torque_equals_the_energy_change(ref, name, offset, duration):
     """∫ τ·q̇ dt = τ·(q(t) − q(0)) for constant τ, = ΔE (gravity included).
 
@@ -341,20 +341,11 @@ def _refused_or_energy_kept(plant, steps, dt):
     return worst
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: Plant.step (RK4) integrates straight through a forward singularity without a word: "
-    "the free 3RUS's energy jumps by ~1.1e3 J within 1 ms at t ≈ 0.552 s (passive conditioning "
-    "~3e3, later inf), i.e. FK switches branch; step() only refuses non-finite states and never "
-    "calls check_configuration()"))
 def test_rk4_plant_refuses_a_forward_singularity_or_conserves_energy():
     worst = _refused_or_energy_kept(Plant(load_robot("3rus")), 80, 1e-3)
     assert worst is None or worst < 1e-3, f"energy changed by {worst:.4g} J without an error"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: Plant.step(method='adaptive') hangs on the same approach to a forward singularity "
-    "(DOP853 keeps shrinking its step: > 150 s for 0.1 s of motion; a 3-robot batch ended with a "
-    "raw numpy LinAlgError after ~300 s) instead of a prompt SingularityError"))
 def test_adaptive_plant_refuses_a_forward_singularity_promptly():
     import signal
 
