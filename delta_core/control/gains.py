@@ -149,6 +149,9 @@ def load_gains(controller: str, desc, design_model: int = 1, gains="text"):
             raise InputError("gains", f"{path}: cannot be parsed: {exc}".replace("\n", " ")) from None
         if not isinstance(raw, Mapping):
             raise InputError("gains", f"{path}: must be a mapping")
+        sections = set(raw) & set(GAIN_TYPES)
+        if sections and controller not in raw:
+            raise InputError("gains", f"{path}: no '{controller}' section (sections: {sorted(sections)})")
         data = raw.get(controller, raw)   # a file may hold several controllers
     elif isinstance(gains, Mapping):
         data = gains
