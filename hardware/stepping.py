@@ -169,11 +169,12 @@ def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float,
     span_x, span_s = xb - xa, sb - sa
     ok_p = span_x != 0
     safe = np.where(ok_p, span_x, 1.0)
-    mu0 = np.clip(np.where(dxa != 0, span_x / np.where(dxa != 0, dxa, 1.0), 3.0) / span_s, 0.0, 3.0)
-    mu1 = np.clip(np.where(dxb != 0, span_x / np.where(dxb != 0, dxb, 1.0), 3.0) / span_s, 0.0, 3.0)
+    # end slopes of s(x) in units of the piece, clipped to [0, 3] (a monotone cubic)
+    m0 = np.clip(np.where(dxa != 0, span_x / np.where(dxa != 0, dxa, 1.0), 3.0) / span_s, 0.0, 3.0) - 1.0
+    m1 = np.clip(np.where(dxb != 0, span_x / np.where(dxb != 0, dxb, 1.0), 3.0) / span_s, 0.0, 3.0) - 1.0
     u = (level - xa[rep]) / safe[rep]
-    u2 = u * u
-    H = u2 * (3.0 - 2.0 * u) + mu0[rep] * u * (1.0 - u) ** 2 + mu1[rep] * u2 * (u - 1.0)
+    v = 1.0 - u
+    H = u + u * v * (m0[rep] * v - m1[rep] * u)            # = 3u² - 2u³ + μ0 u v² - μ1 u² v
     lo, hi = sa[rep], sb[rep]
     s = lo + span_s[rep] * H
     # one Newton step: its error is ~ (h ẍ / 2ẋ) · step², negligible once the step is < 1e-7
@@ -319,7 +320,7 @@ def _initial_chunks(T, early_ticks, run_start, run_end, gain):
 
 def compress_axis(axis: int, ideal_ticks: np.ndarray, dirs: np.ndarray, early_ticks: float,
                   min_spacing: int, frac_bits: int = FRAC_BITS, merge_rounds: int = 1,
-                  est_gain: float = 3.0, fit: str = "mid") -> AxisSegments:
+                  est_gain: float = 3.0, fit: str = "mid", parities=(0, 1)) -> AxisSegments:
     """Segments for one axis whose ideal step ticks (relative to the tick of t0) are given."""
     K = ideal_ticks.size
     # the move starts early_ticks before t0 so that no window is clipped by the start
@@ -364,7 +365,7 @@ def compress_axis(axis: int, ideal_ticks: np.ndarray, dirs: np.ndarray, early_ti
     is_run_start[run_start] = True
     for _ in range(merge_rounds):                   # merge neighbours while the fit holds
         merged = False
-        for parity in (0, 1):
+        for parity in parities:
             e = end_at[b]
             j = np.arange(parity, b.size - 1, 2)
             cand = j[(~is_run_start[b[j + 1]]) & (e[j + 1] - b[j] <= MAX_COUNT)]

@@ -1,0 +1,179 @@
+"""Benchmark of the PC <-> Main board link on the fast reference circles (T = 1 s).
+
+Figures (default axis configuration from the robot's drive; 3PUS with a
+250 kHz pulse limit, its circle peaks at 212 kHz):
+
+* link: host -> board bytes per second as a fraction of 115200 baud
+  (10 bits a byte), measured on the pty while the circle runs through the
+  emulator; the same for the replies; against the baseline of one segment
+  per step, measured in the same run;
+* peak step rate per axis (executed pulses);
+* step-time error, executed (emulator log) minus ideal: max early, max
+  late, RMS;
+* planning speed (ideal steps + segments, and with the torque check) as a
+  multiple of real time: median of repeated runs;
+* three turns on a noisy link (1 corrupted byte in 1000 each way).
+
+``python -m bench.hardware_bench [--out DIR]`` also writes a PNG of the
+step-time errors and step rates.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import time
+
+import numpy as np
+
+from delta_core.kinematics import inverse_kinematics
+from delta_core.robot import load_robot
+from hardware import protocol as P
+from hardware.axis import BoardConfig
+from hardware.board import Board
+from hardware.emulator import Emulator
+from hardware.framing import OVERHEAD
+from hardware.joint_trajectory import JointTrajectory
+from hardware.planner import plan
+
+CIRCLES = {"3rus": (0.3, -0.7, 1.0), "3pus": (0.05, -0.5, -1.0)}
+
+
+def circle(name, T=1.0, n=1001, turns=1):
+    robot = load_robot(name)
+    rho, z, sx = CIRCLES[name]
+    t = np.linspace(0, turns * T, (n - 1) * turns + 1)
+    w = 2 * math.pi / T
+    c, s, z0 = np.cos(w * t), np.sin(w * t), np.zeros_like(t)
+    P_ = np.stack((sx * rho * c, rho * s, z + z0), 1)
+    dP = np.stack((-sx * rho * w * s, rho * w * c, z0), 1)
+    ddP = np.stack((-sx * rho * w * w * c, -rho * w * w * s, z0), 1)
+    ik = inverse_kinematics(robot, P_, dP, ddP)
+    return robot, JointTrajectory(t, ik.q, ik.dq, ik.ddq)
+
+
+def config(name, robot):
+    over = {"max_step_rate_hz": 250e3} if name == "3pus" else {}
+    return BoardConfig.from_description(robot, **over)
+
+
+def time_plan(traj, cfg, robot, reps):
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        plan(traj, cfg, clock_hz=10_000_000, robot=robot)
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts), min(ts)
+
+
+def run_emulated(name, robot, traj, cfg, **emu_kw):
+    x0 = [math.floor(v + 0.5) for v in cfg.to_steps(traj.q[0])]
+    emu = Emulator(initial_positions=x0, **emu_kw).start()
+    try:
+        b = Board(emu.port, cfg, robot=robot)
+        b.open()
+        b.configure()
+        b.activate()
+        rep = b.run(traj)
+        pl = b.plan(traj, start_positions=x0)
+        logs = [emu.step_log(j) for j in range(3)]
+        b.close()
+    finally:
+        emu.stop()
+    errs, rates = [], []
+    for j, (ticks, _) in enumerate(logs):
+        ideal = pl.axes[j].ideal_ticks + rep.start_tick
+        errs.append((ticks - ideal) / 10e6)
+        rates.append(10e6 / np.diff(ticks).min())
+    return rep, pl, logs, errs, rates
+
+
+def baseline_bytes(pl) -> int:
+    """One segment per step (count = 1): the bytes the same pulses would need uncompressed."""
+    n = 0
+    for a in pl.axes:
+        prev = a.start_anchor
+        items = []
+        for tk, d in zip(a.exec_ticks.tolist(), a.dirs.tolist()):
+            items.append((P.head(0, d < 0, False), 1, (tk - prev) << P.FRAC_BITS, 0))
+            prev = tk
+        for k in range(0, len(items), 20):
+            n += len(P.encode("queue_steps", items=items[k:k + 20])[1]) + OVERHEAD
+    return n
+
+
+def report(name, reps, out_dir=None):
+    robot, traj = circle(name)
+    cfg = config(name, robot)
+    med, best = time_plan(traj, cfg, None, reps)
+    med_tau, _ = time_plan(traj, cfg, robot, max(3, reps // 3))
+    rep, pl, logs, errs, rates = run_emulated(name, robot, traj, cfg)
+    e = np.concatenate(errs)
+    base = baseline_bytes(pl)
+    _, three = circle(name, turns=3)
+    noisy, *_ = run_emulated(name, robot, three, cfg, byte_error_rate=1e-3, seed=5)
+    dur = traj.duration
+    lines = [
+        f"{name} circle, T = {dur:g} s, {sum(rep.steps_commanded)} steps "
+        f"({', '.join(map(str, rep.steps_commanded))}), {sum(rep.n_segments)} segments",
+        f"  steps executed == commanded: {rep.steps_executed == rep.steps_commanded}",
+        f"  link host->board: {100 * rep.link_utilisation:.1f} % of 115200 baud "
+        f"({rep.bytes_sent} bytes, {rep.retransmits} retransmits); replies {100 * rep.reply_link_utilisation:.1f} %",
+        f"  baseline one-segment-per-step: {base} bytes = {100 * base * 10 / (115200 * dur):.0f} % "
+        f"-> compression {base / rep.bytes_sent:.1f}x",
+        f"  noisy link (1e-3 corrupted bytes each way, 3 turns): {100 * noisy.link_utilisation:.1f} %, "
+        f"{noisy.retransmits} retransmits, {noisy.board_rejected_bytes} bytes rejected by the board, "
+        f"steps executed == commanded: {noisy.steps_executed == noisy.steps_commanded}",
+        f"  peak step rate per axis: {', '.join(f'{r / 1e3:.1f}' for r in rates)} kHz",
+        f"  step-time error (executed - ideal): max early {-e.min() * 1e6:.2f} µs, "
+        f"max late {e.max() * 1e6:.3f} µs, RMS {np.sqrt(np.mean(e ** 2)) * 1e6:.2f} µs",
+        f"  planning (median of {reps}): {1e3 * med:.1f} ms = {dur / med:.0f}x real time "
+        f"(best {dur / best:.0f}x); with the torque check {1e3 * med_tau:.1f} ms = {dur / med_tau:.0f}x",
+    ]
+    if out_dir:
+        _png(name, logs, errs, out_dir, rep.start_tick)
+    return "\n".join(lines), dict(name=name, link=rep.link_utilisation, max_early_us=-e.min() * 1e6,
+                                   rms_us=float(np.sqrt(np.mean(e ** 2)) * 1e6), plan_x_rt=dur / med,
+                                   peak_hz=rates)
+
+
+def _png(name, logs, errs, out_dir, start_tick):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for j, ((ticks, _), err) in enumerate(zip(logs, errs)):
+        t = (ticks - start_tick) / 10e6
+        ax[0].plot(t, err * 1e6, ",", label=f"axis {j + 1}")
+        mid = 0.5 * (t[1:] + t[:-1])
+        ax[1].plot(mid, 1e-3 / np.diff(t), lw=0.6, label=f"axis {j + 1}")
+    ax[0].axhline(-25, color="k", lw=0.8, ls="--")
+    ax[0].axhline(0, color="k", lw=0.8)
+    ax[0].set_ylabel("executed - ideal [µs]")
+    ax[0].set_title(f"{name} circle T = 1 s through the emulated board: step times and rates")
+    ax[1].set_ylabel("step rate [kHz]")
+    ax[1].set_xlabel("t [s]")
+    ax[1].legend(loc="upper right")
+    fig.tight_layout()
+    os.makedirs(out_dir, exist_ok=True)
+    path = os.path.join(out_dir, f"hardware_{name}_step_times.png")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    print(f"  wrote {path}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.hardware_bench")
+    ap.add_argument("--out", default=os.environ.get("OUT", "out"), help="directory for the PNGs")
+    ap.add_argument("--reps", type=int, default=15)
+    args = ap.parse_args(argv)
+    print("hardware: PC <-> Main board link (emulated board on a pty, pyserial host)")
+    for name in ("3rus", "3pus"):
+        text, _ = report(name, args.reps, args.out)
+        print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
