@@ -312,7 +312,19 @@ class StreamJob:
 
 
 class Board:
-    """One Main board over a serial port (see the module docstring for the whole API).
+    """One Main board over a serial port.
+
+    Lifecycle (ros2_control-like): ``open()`` -> ``configure()`` ->
+    ``activate()`` (= ``enable()``) ... ``deactivate()`` / ``disable()`` ->
+    ``close()``; ``reconnect()`` after a dropped link.
+    Motion: ``home(q=None, steps=None)``, ``plan(traj)`` (check only),
+    ``stream(traj, time_scale=False) -> StreamJob`` (``wait()``, ``cancel()``),
+    ``run(traj) -> RunReport``, ``move_to(q, duration_s)``, ``write(q, duration_s)``,
+    ``stop()``, ``estop()``, ``clear_fault()``.
+    State: ``status()`` (fresh) / ``read()`` (cached) -> BoardStatus with
+    ``positions_steps`` and ``positions`` (rad or m), ``queue_depth``, ``fault``,
+    ``steps_executed``, board link counters; ``positions_steps``, ``positions``,
+    ``diagnostics()`` (host and board counters).  See the module docstring.
 
     Parameters: ``port`` (device path or the emulator's pty), ``config``
     (BoardConfig: the three axes, watchdog, early bound), ``robot`` (a

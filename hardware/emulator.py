@@ -196,8 +196,8 @@ class BoardCore:
                 a.cur = None
                 if not a.stopping:
                     a.done += 1
-                if seg.final:
-                    a.armed = a.armed and not seg.final
+                if seg.final:               # the axis comes to rest (a stop ramp is final too)
+                    a.armed = False
                     a.stopping = False
                     break
                 nxt = a.queue.popleft() if a.queue else None

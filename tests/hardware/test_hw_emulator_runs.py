@@ -6,8 +6,9 @@ Checked against references the planner does not produce:
 * step times: each logged pulse against the time at which the *analytic*
   circle crosses that pulse's half-step level (closed-form leg IK written
   in the test, Newton in t): never late, at most 25 µs early;
-* a noisy link (1 corrupted byte in 1000, both ways, plus dropped bytes):
-  the same pulses at the same ticks — nothing lost, nothing doubled.
+* a noisy link (1 corrupted byte in 1000, both ways, plus dropped bytes,
+  10 ms more reply latency and a board clock 300 ppm fast): the same pulses
+  at the same board ticks — nothing lost, nothing doubled.
 """
 from __future__ import annotations
 
@@ -71,7 +72,8 @@ def test_fast_3rus_circle_fits_in_30_percent_of_the_link(emulator_factory, board
 
 def test_noisy_link_gives_the_same_pulses(emulator_factory, board_factory):
     robot, traj, cfg, emu, board, report = run_circle(
-        "3rus", emulator_factory, board_factory, byte_error_rate=1e-3, drop_rate=2e-4, seed=5)
+        "3rus", emulator_factory, board_factory, byte_error_rate=1e-3, drop_rate=2e-4, seed=5,
+        reply_latency_s=0.01, clock_ppm=300.0)
     check_against_oracle("3rus", traj, cfg, emu, report)
     # the same plan on a clean link: identical pulse ticks (relative to the start)
     pl = board.plan(traj, start_positions=start_steps(cfg, traj))
