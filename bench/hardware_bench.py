@@ -164,10 +164,11 @@ def _png(name, logs, errs, out_dir, start_tick):
 
 
 def main(argv=None) -> int:
+    """Print the figures; ``argv`` defaults to none (so ``python -m bench`` can call main())."""
     ap = argparse.ArgumentParser(prog="python -m bench.hardware_bench")
     ap.add_argument("--out", default=os.environ.get("OUT", "out"), help="directory for the PNGs")
     ap.add_argument("--reps", type=int, default=15)
-    args = ap.parse_args(argv)
+    args = ap.parse_args([] if argv is None else argv)
     print("hardware: PC <-> Main board link (emulated board on a pty, pyserial host)")
     for name in ("3rus", "3pus"):
         text, _ = report(name, args.reps, args.out)
@@ -176,4 +177,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    import sys
+    raise SystemExit(main(sys.argv[1:]))
