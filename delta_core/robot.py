@@ -53,7 +53,7 @@ class Drive:
     lead_m: float = 0.005             # slider travel per output turn (linear)
     motor_torque_Nm: float = 3.5
     safety_factor: float = 0.5        # usable fraction of the geared torque
-    max_step_rate_hz: float = 200_000.0
+    max_step_rate_hz: float = 250_000.0  # the 3PUS T = 1 s circle needs 212 kHz (5 mm lead)
     max_accel_steps_s2: float = 2.0e7
 
     def __post_init__(self):
@@ -231,7 +231,8 @@ def _presets() -> dict:
             name="3rus", family="rus", L1=0.3, L2=0.8, R=0.266, r=0.04,
             m1=0.42, m2=2 * 0.2, mp=0.75, joint_limits=(-1.2, 1.75),
             home=(0.0, 0.0, -0.7),
-            drive=dict(gear_ratio=10.0, motor_torque_Nm=3.5),
+            # ~100 rad/s² on one joint within the 17.5 N·m budget (≈ 8e5 steps/s²): 6e5 with margin
+            drive=dict(gear_ratio=10.0, motor_torque_Nm=3.5, max_accel_steps_s2=6.0e5),
             notes="3RUS built at the lab (Bảng 1.2)"),
         "3pus": dict(
             name="3pus", family="pus", L2=0.242, R=0.16, r=0.029,

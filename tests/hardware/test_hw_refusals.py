@@ -79,7 +79,8 @@ def test_acceleration_refused():
 def test_torque_refused_then_scaled_exactly_to_the_budget():
     T = 0.3
     robot, traj = circle_trajectory("3rus", T=T, n=601)
-    cfg = config_for("3rus")
+    # this circle also needs 2.6e6 steps/s²: lift the acceleration limit so that the torque check is the one tested
+    cfg = config_for("3rus", max_accel_steps_s2=2e7)
     limit = cfg.torque_limits[0]
     assert limit == pytest.approx(3.5 * 10 * 0.5)
     with pytest.raises(TorqueLimitError) as e:
@@ -123,7 +124,7 @@ def test_start_must_match_the_board_position():
 
 def test_refused_trajectory_sends_no_motion(emulator_factory, board_factory):
     robot, traj = circle_trajectory("3rus", T=0.3, n=601)
-    cfg = config_for("3rus")
+    cfg = config_for("3rus", max_accel_steps_s2=2e7)   # refused by the torque check, not the acceleration one
     x0 = [math.floor(v + 0.5) for v in cfg.to_steps(traj.q[0])]
     emu = emulator_factory(initial_positions=x0)
     board = board_factory(emu.port, cfg, robot=robot)
