@@ -27,7 +27,8 @@ def _x0(cfg, traj):
 
 def test_overloaded_motor_loses_steps_the_board_cannot_see(emulator_factory, board_factory):
     robot, fast = rest_to_rest_circle("3rus", T=0.6)          # ~3x the angular rate of T = 1 s
-    cfg = config_for("3rus", **ROBUST)
+    # deliberately too fast: lift the acceleration limit so that only the torque budget is exceeded
+    cfg = config_for("3rus", **{**ROBUST, "max_accel_steps_s2": 2e7})
     emu = emulator_factory(initial_positions=_x0(cfg, fast), robot=robot, drop_steps_over_torque=True)
     checked = board_factory(emu.port, cfg, robot=robot, **ROBUST_BOARD)
     with pytest.raises(TorqueLimitError):
