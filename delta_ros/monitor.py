@@ -22,7 +22,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from . import diagnostics as dg
 from .convert import parse_platform_trajectory
 from .interpolation import PiecewiseSpline
-from .qos import latched_qos
+from .qos import hot_sub_events, latched_qos
 from .validation import MessageError, stamp_ns
 
 
@@ -35,6 +35,11 @@ class Monitor(Node):
     NAME = "delta_monitor"
 
     def __init__(self, node_name: str = NAME, sim_clock: bool = False, **kwargs):
+        # an internal observer with no parameters: no parameter or type-description
+        # services (fewer entities in the executor's wait set on every cycle)
+        from rclpy.parameter import Parameter
+        kwargs.setdefault("start_parameter_services", False)
+        kwargs.setdefault("parameter_overrides", [Parameter("start_type_description_service", value=False)])
         super().__init__(node_name, **kwargs)
         # header.stamp 0 means "start on reception": t = 0 on a sim clock, now on a wall clock
         self.sim_clock = sim_clock
@@ -47,12 +52,16 @@ class Monitor(Node):
         self.joint_trajectories = []
         self.bridge_states = []      # (t_ns, q1, q2, q3) from the stepper bridge
         self.diagnostics = {}        # latest DiagnosticStatus per name
-        self.create_subscription(MultiDOFJointTrajectory, "platform_trajectory", self._on_traj, latched_qos())
+        self.create_subscription(MultiDOFJointTrajectory, "platform_trajectory", self._on_traj, latched_qos(),
+                                 event_callbacks=hot_sub_events())
         self.create_subscription(JointTrajectory, "joint_trajectory", self.joint_trajectories.append,
-                                 latched_qos())
-        self.create_subscription(PoseStamped, "platform_pose", self._on_pose, _deep())
-        self.create_subscription(JointState, "tracking_error", self._on_error, _deep())
-        self.create_subscription(DiagnosticArray, dg.TOPIC, self._on_diag, _deep())
+                                 latched_qos(), event_callbacks=hot_sub_events())
+        self.create_subscription(PoseStamped, "platform_pose", self._on_pose, _deep(),
+                                 event_callbacks=hot_sub_events())
+        self.create_subscription(JointState, "tracking_error", self._on_error, _deep(),
+                                 event_callbacks=hot_sub_events())
+        self.create_subscription(DiagnosticArray, dg.TOPIC, self._on_diag, _deep(),
+                                 event_callbacks=hot_sub_events())
 
     def _on_traj(self, msg) -> None:
         try:

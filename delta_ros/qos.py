@@ -20,3 +20,22 @@ def latched_qos() -> QoSProfile:
     return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1,
                       reliability=QoSReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def hot_pub_events():
+    """No QoS-event handlers on a per-cycle publisher.
+
+    rclpy adds an 'incompatible QoS' handler to every publisher and
+    subscription by default; each is one more entity the executor puts in its
+    wait set on every spin, which on the lock-step loop costs ~40 % of the
+    throughput.  The per-cycle topics go without (a QoS mismatch there shows
+    as a loop that never starts, which the runner reports).
+    """
+    from rclpy.event_handler import PublisherEventCallbacks
+    return PublisherEventCallbacks(use_default_callbacks=False)
+
+
+def hot_sub_events():
+    """See hot_pub_events."""
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    return SubscriptionEventCallbacks(use_default_callbacks=False)

@@ -134,7 +134,9 @@ class McapRecorder:
             self._channels[topic] = self._writer.register_channel(topic=topic, message_encoding="cdr",
                                                                   schema_id=schema)
             self.counts[topic] = 0
-            node.create_subscription(msg_type, topic, self._callback(topic), qos, raw=True)
+            from .qos import hot_sub_events
+            node.create_subscription(msg_type, topic, self._callback(topic), qos, raw=True,
+                                     event_callbacks=hot_sub_events())
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._drain, name="mcap-writer", daemon=True)
         self._thread.start()

@@ -11,7 +11,8 @@ emulated  the same, plus the stepper_bridge following the same joint
 hardware  trajectory_generator → inverse_kinematics → stepper_bridge on --port
           (open loop, as the built robots run)
 
-The nodes run in this process on one executor, or with ``--processes`` each
+The nodes run in this process (the control loop on its own executor, the rest
+drained between its waits, both from one thread), or with ``--processes`` each
 in its own child process (``delta-ros node NAME --ros-args --params-file``).
 A status line is shown while it runs (on a terminal); the summary follows,
 or with ``--json`` one JSON line with the keys max_platform_error,
@@ -118,7 +119,10 @@ def node_parameters(opts: RunOptions) -> dict:
                    perturbed=bool(opts.perturbed),
                    # wall clock: the runner stops it when the path has been run
                    duration_s=float(opts.duration_s) if sim_time else 0.0,
-                   marker_rate_hz=20.0 if opts.record else 0.0)
+                   marker_rate_hz=20.0 if opts.record else 0.0,
+                   # the lock step runs on joint_states/effort_commands; the other nodes only
+                   # need the time now and then
+                   clock_rate_hz=100.0 if sim_time else 0.0)
         if opts.start is not None:
             sim["initial_position"] = [float(x) for x in opts.start]
         params["simulator"] = sim
@@ -246,6 +250,51 @@ class _Children:
             log.close()
 
 
+class HotColdExecutor:
+    """Two single-threaded executors spun from one thread.
+
+    rclpy rebuilds its wait set from every entity of its nodes on each wait,
+    so a wait costs more the more nodes, services and subscriptions it
+    holds.  The per-cycle nodes (controller, simulator, the observer) get one
+    executor; the others (generator, IK, bridge), whose callbacks are rare,
+    another that is polled every ``cold_period_s``.  Each executor is always
+    spun with the same timeout (rclpy starts a new wait whenever it changes).
+    """
+
+    HOT = ("controller", "simulator", "monitor")
+
+    def __init__(self, context, cold_period_s: float = 0.02, hot_timeout_s: float = 0.01):
+        from rclpy.executors import SingleThreadedExecutor
+        self.hot = SingleThreadedExecutor(context=context)
+        self.cold = SingleThreadedExecutor(context=context)
+        self.cold_period_s = cold_period_s
+        self.hot_timeout_s = hot_timeout_s
+        self._last_cold = 0.0
+        self._nodes = []
+
+    def add_node(self, node, hot: bool = False) -> None:
+        (self.hot if hot else self.cold).add_node(node)
+        self._nodes.append((node, hot))
+
+    def remove_node(self, node) -> None:
+        for n, hot in self._nodes:
+            if n is node:
+                (self.hot if hot else self.cold).remove_node(node)
+        self._nodes = [(n, h) for n, h in self._nodes if n is not node]
+
+    def spin_once(self, timeout_sec: float = 0.0) -> None:
+        """One round: the hot executor (waits at most hot_timeout_s), then the cold one if due."""
+        self.hot.spin_once(timeout_sec=self.hot_timeout_s)
+        now = time.perf_counter()
+        if now - self._last_cold >= self.cold_period_s:
+            self._last_cold = now
+            self.cold.spin_once(timeout_sec=0.0)
+
+    def shutdown(self) -> None:
+        self.hot.shutdown()
+        self.cold.shutdown()
+
+
 def _overrides(values: dict):
     from rclpy.parameter import Parameter
     return [Parameter(k, value=v) for k, v in values.items()]
@@ -267,8 +316,6 @@ def run(opts: RunOptions, context=None) -> RunResult:
     ensure_loopback()
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-
     from .monitor import Monitor
     from .nodes.controller import ControllerNode
     from .nodes.inverse_kinematics import InverseKinematicsNode
@@ -284,14 +331,14 @@ def run(opts: RunOptions, context=None) -> RunResult:
     ctx = Context() if own_context else context
     if own_context:
         rclpy.init(context=ctx, args=[])
-    executor = SingleThreadedExecutor(context=ctx)
+    executor = HotColdExecutor(ctx)
     nodes, children, recorder, bridge, sim = [], None, None, None, None
     status = _Status(opts.status)
     tmp = tempfile.TemporaryDirectory(prefix="delta_ros_run_")
     try:
         monitor = Monitor(context=ctx, sim_clock=opts.clock == "sim")
         nodes.append(monitor)
-        executor.add_node(monitor)
+        executor.add_node(monitor, hot=True)
         if opts.record:
             from .recording import McapRecorder
             recorder = McapRecorder(monitor, opts.record, _record_topics())
@@ -300,7 +347,7 @@ def run(opts: RunOptions, context=None) -> RunResult:
             node = cls(context=ctx, parameter_overrides=_overrides(params[name]),
                        cli_args=cli_args)
             nodes.append(node)
-            executor.add_node(node)
+            executor.add_node(node, hot=name in HotColdExecutor.HOT)
             return node
 
         def spin_until(pred, timeout, what):

@@ -39,7 +39,7 @@ from ..convert import parse_joint_trajectory, time_msg
 from ..interpolation import PiecewiseSpline
 from ..launching import run_node
 from ..params import Param, ParameterSet, robot_param
-from ..qos import control_qos, latched_qos
+from ..qos import control_qos, hot_pub_events, hot_sub_events, latched_qos
 from ..validation import MessageError, Refusals, check_age, float_array, joint_indices, stamp_ns
 
 
@@ -121,10 +121,13 @@ class ControllerNode(Node):
             Param("hold_without_trajectory", True, "with no trajectory, hold the position found "
                   "(false: send nothing until a trajectory arrives, so a lock-step simulator waits)"),
         ], build_config, self._apply)
-        self.effort_pub = self.create_publisher(Float64MultiArray, "effort_commands", control_qos())
-        self.error_pub = self.create_publisher(JointState, "tracking_error", control_qos())
+        self.effort_pub = self.create_publisher(Float64MultiArray, "effort_commands", control_qos(),
+                                                event_callbacks=hot_pub_events())
+        self.error_pub = self.create_publisher(JointState, "tracking_error", control_qos(),
+                                               event_callbacks=hot_pub_events())
         self.diag_pub = self.create_publisher(DiagnosticArray, dg.TOPIC, 10)
-        self.create_subscription(JointState, "joint_states", self._on_state, control_qos())
+        self.create_subscription(JointState, "joint_states", self._on_state, control_qos(),
+                                 event_callbacks=hot_sub_events())
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, latched_qos())
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))

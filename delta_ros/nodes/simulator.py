@@ -49,10 +49,23 @@ from ..convert import seconds_to_ns, time_msg
 from ..launching import run_node
 from ..loop_timing import LoopAccounting
 from ..params import Param, ParameterSet, robot_param
-from ..qos import control_qos
+from ..qos import control_qos, hot_pub_events, hot_sub_events
 from ..validation import MessageError, Refusals, float_array
 
 FRAME = "base"
+
+
+def model1_coordinates(desc, q, dq):
+    """(s, ṡ) in the model-1 layout [q | a | b | P] for one state (compiled kernel when present)."""
+    try:
+        from delta_core.dynamics.compiled import HAVE_NUMBA, mixed_matrices_single
+    except ImportError:            # an older core: the numpy route
+        HAVE_NUMBA = False
+    if HAVE_NUMBA:
+        out = mixed_matrices_single(desc, 1, q, dq)
+        return np.asarray(out[4]), np.asarray(out[5])
+    ms = mixed_state(desc, 1, np.atleast_2d(q), np.atleast_2d(dq))
+    return ms.s[0], ms.ds[0]
 
 
 def passive_joint_names(desc) -> tuple:
@@ -70,6 +83,7 @@ class SimulatorConfig:
     duration_ns: int
     marker_period_s: float
     resend_period_s: float
+    clock_period_ns: int
 
 
 def build_config(v) -> SimulatorConfig:
@@ -91,9 +105,10 @@ def build_config(v) -> SimulatorConfig:
     if abs(period_ns * v["rate_hz"] - 1e9) > 1e-3:
         raise ValueError(f"rate_hz {v['rate_hz']} has no whole-nanosecond period")
     mr = v["marker_rate_hz"]
+    cr = v["clock_rate_hz"]
     return SimulatorConfig(desc, plant, tuple(float(x) for x in P0), period_ns, v["clock"],
                            seconds_to_ns(v["duration_s"]), 1.0 / mr if mr > 0 else 0.0,
-                           float(v["resend_period_s"]))
+                           float(v["resend_period_s"]), seconds_to_ns(1.0 / cr) if cr > 0 else 0)
 
 
 class SimulatorNode(Node):
@@ -128,18 +143,25 @@ class SimulatorNode(Node):
             Param("duration_s", 0.0, "stop stepping after this much simulated time; 0 = run on",
                   low=0.0),
             Param("marker_rate_hz", 20.0, "MarkerArray rate in wall time; 0 = off", low=0.0, high=1000.0),
+            Param("clock_rate_hz", 0.0, "sim clock: publish /clock at this rate of simulated time "
+                  "(0 = every step; like `ros2 bag play --clock`, fewer messages for the "
+                  "nodes that only need the time)", low=0.0, high=20000.0),
             Param("resend_period_s", 0.2, "sim clock: re-send the state after this wall time "
                   "without a command", low=0.001, high=60.0),
             Param("autostart", True, "start at construction (false: call ~/start)"),
         ], build_config, self._apply)
         names = self.cfg.desc.joint_names
         self._names = list(names) + list(passive_joint_names(self.cfg.desc))
-        self.state_pub = self.create_publisher(JointState, "joint_states", control_qos())
-        self.pose_pub = self.create_publisher(PoseStamped, "platform_pose", control_qos())
+        self.state_pub = self.create_publisher(JointState, "joint_states", control_qos(),
+                                               event_callbacks=hot_pub_events())
+        self.pose_pub = self.create_publisher(PoseStamped, "platform_pose", control_qos(),
+                                              event_callbacks=hot_pub_events())
         self.marker_pub = self.create_publisher(MarkerArray, "robot_markers", 10)
-        self.clock_pub = self.create_publisher(ClockMsg, "/clock", control_qos())
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", control_qos(),
+                                               event_callbacks=hot_pub_events())
         self.diag_pub = self.create_publisher(DiagnosticArray, dg.TOPIC, 10)
-        self.create_subscription(Float64MultiArray, "effort_commands", self._on_command, control_qos())
+        self.create_subscription(Float64MultiArray, "effort_commands", self._on_command, control_qos(),
+                                 event_callbacks=hot_sub_events())
         self._ident_sub = None        # tracking_error, in wall mode only (see start)
         # a tick only marks the step due; the step runs from this guard condition, i.e. after
         # the commands that are already waiting (rclpy runs a node's timers before its subscriptions)
@@ -179,6 +201,7 @@ class SimulatorNode(Node):
         self._got_command = False
         self._tau_values = None        # the applied command's values (None: no command yet)
         self._tick_due = False
+        self._last_clock_ns = None
         self._last_marker = -1e9
         self.last_error = ""
 
@@ -191,7 +214,8 @@ class SimulatorNode(Node):
             if self._ident_sub is None:
                 # only to tell which state each command answers (see loop_timing)
                 self._ident_sub = self.create_subscription(JointState, "tracking_error",
-                                                           self._on_tracking_error, control_qos(100))
+                                                           self._on_tracking_error, control_qos(100),
+                                                           event_callbacks=hot_sub_events())
             # the schedule starts at the first tick the executor runs (not at construction,
             # which may be long before anything spins): state 0 goes out then
             self._wall_origin_ns = None
@@ -324,11 +348,14 @@ class SimulatorNode(Node):
             self.done = True
             self.timing.settle()
         q, dq = self.state.q, self.state.dq
-        ms = mixed_state(cfg.desc, 1, q[None], dq[None])
-        s, ds = ms.s[0], ms.ds[0]
+        s, ds = model1_coordinates(cfg.desc, q, dq)
         stamp = time_msg(self.t_ns)
         if cfg.clock == "sim":
-            self.clock_pub.publish(ClockMsg(clock=stamp))
+            t = self.t_ns
+            if (not cfg.clock_period_ns or resend or self._last_clock_ns is None or self.done
+                    or t - self._last_clock_ns >= cfg.clock_period_ns):
+                self._last_clock_ns = t
+                self.clock_pub.publish(ClockMsg(clock=stamp))
         js = JointState(name=self._names, position=s[:9].tolist(), velocity=ds[:9].tolist(),
                         effort=self.tau.tolist() + [0.0] * 6)
         js.header.stamp = stamp

@@ -67,7 +67,8 @@ def test_the_json_summary_is_one_line_with_the_contract_keys(tmp_path):
     for m in read_ros2_messages(str(out)):
         counts[m.channel.topic] = counts.get(m.channel.topic, 0) + 1
         types[m.channel.topic] = m.schema.name
-    assert counts["/joint_states"] == counts["/platform_pose"] == counts["/clock"] == 301
+    assert counts["/joint_states"] == counts["/platform_pose"] == 301
+    assert counts["/clock"] == 31                             # /clock at 100 Hz of sim time
     assert counts["/effort_commands"] >= 300 and counts["/platform_trajectory"] == 1
     assert types["/joint_states"] == "sensor_msgs/msg/JointState"
     assert types["/platform_trajectory"] == "trajectory_msgs/msg/MultiDOFJointTrajectory"

@@ -53,6 +53,8 @@ def rig(spinner, ros_context, emulator):
 
     def make(**params):
         params.setdefault("port", emu.port)
+        # a loaded test machine may delay heartbeats; the watchdog itself is hardware's to test
+        params.setdefault("watchdog_s", 1.0)
         node = spinner.add(StepperBridgeNode(context=ros_context, parameter_overrides=[
             Parameter(k, value=v) for k, v in params.items()]))
         return node
@@ -127,6 +129,7 @@ def test_a_joint_trajectory_is_streamed_and_every_step_executed(spinner, rig):
     q1 = q0 + np.array([0.05, -0.04, 0.03])
     rig["drv"].publisher(JointTrajectory, "joint_trajectory", latched=True).publish(_move(q0, q1))
     spinner.until(node.finished, 15.0, "the move to finish")
+    assert node.worker.last_error == ""
     target = np.floor(rig["cfg"].to_steps(q1) + 0.5).astype(int)
     assert np.array_equal(rig["emu"].positions_steps, target)
     assert node.steps_commanded == node.steps_executed > 0
@@ -178,5 +181,6 @@ def test_position_targets_are_streamed_as_rest_to_rest_moves(spinner, rig):
     m.data = q1.tolist()
     rig["drv"].publisher(Float64MultiArray, "position_commands").publish(m)
     spinner.until(lambda: node.worker.trajectories_done == 1 and node.worker.idle, 10.0, "the move")
+    assert node.worker.last_error == ""
     assert np.array_equal(rig["emu"].positions_steps,
                           np.floor(rig["cfg"].to_steps(q1) + 0.5).astype(int))
