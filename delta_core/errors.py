@@ -54,6 +54,7 @@ class InputError(DeltaError, ValueError):
 
     def __init__(self, what: str, reason: str, sample: int | None = None):
         self.what = what
+        self.reason = reason
         self.sample = sample
         where = f" (sample {sample})" if sample is not None else ""
         super().__init__(f"{what}: {reason}{where}")

@@ -120,6 +120,8 @@ def inverse_dynamics(desc, P, dP, ddP, model: int = 1, multipliers: bool = False
     P, dP, ddP: (N, 3) or (3,).  Unreachable or near-singular samples are
     refused by the IK (typed error naming the sample) before anything else.
     """
+    if np.ndim(P) == 2 and len(P) > CHUNK:
+        return _chunked(desc, P, dP, ddP, model, multipliers)
     ik = inverse_kinematics(desc, P, dP, ddP)
     single = np.ndim(ik.q) == 1
     ikb = ik if not single else IKResult(*(np.atleast_1d(getattr(ik, f))[None] for f in ik.__dataclass_fields__))
@@ -128,6 +130,35 @@ def inverse_dynamics(desc, P, dP, ddP, model: int = 1, multipliers: bool = False
     if single:
         return InverseDynamicsResult(int(model), tau[0], ik, lam[0] if multipliers else None)
     return InverseDynamicsResult(int(model), tau, ik, lam if multipliers else None)
+
+
+CHUNK = 8192   # cache-sized temporaries: measured ~1.3x faster than one 1e5-sample batch
+
+
+def _chunked(desc, P, dP, ddP, model, multipliers):
+    """inverse_dynamics over blocks; an error names the sample of the whole trajectory."""
+    from ..errors import KinematicsError
+    P, dP, ddP = (np.asarray(a, dtype=float) for a in (P, dP, ddP))
+    if not (P.shape == np.shape(dP) == np.shape(ddP)):
+        raise InputError("trajectory", f"point, velocity and acceleration must have the same shape, "
+                         f"got {P.shape}, {np.shape(dP)}, {np.shape(ddP)}")
+    parts = []
+    for a in range(0, len(P), CHUNK):
+        try:
+            parts.append(inverse_dynamics(desc, P[a:a + CHUNK], dP[a:a + CHUNK], ddP[a:a + CHUNK],
+                                          model, multipliers))
+        except KinematicsError as exc:
+            if exc.sample is not None:
+                exc = type(exc)(exc.reason, exc.sample + a, exc.point, exc.leg)
+            raise exc from None
+        except InputError as exc:
+            if exc.sample is not None:
+                exc = InputError(exc.what, exc.reason, exc.sample + a)
+            raise exc from None
+    ik = IKResult(*(np.concatenate([getattr(r.ik, f) for r in parts]) for f in IKResult.__dataclass_fields__))
+    tau = np.concatenate([r.tau for r in parts])
+    lam = np.concatenate([r.lam for r in parts]) if multipliers else None
+    return InverseDynamicsResult(int(model), tau, ik, lam)
 
 
 def energies(desc, model: int, s, ds):

@@ -110,7 +110,7 @@ def test_gains_from_yaml_files(tmp_path):
     p = load_gains("pid", d, 1, single)
     assert (p.kp[0], p.kd[1], p.ki[2]) == (400, 40, 100)
     # a file missing a controller's section is read as that controller's gains and refused
-    with pytest.raises(InputError, match="unknown gain"):
+    with pytest.raises(InputError, match="no .pid. section"):
         load_gains("pid", d, 1, many)
     bad = tmp_path / "bad.yaml"
     bad.write_text("pd: [kp: 1\n")
