@@ -109,7 +109,7 @@ def test_gains_from_yaml_files(tmp_path):
     single.write_text("kp: 400\nkd: 40\nki: 100\n")
     p = load_gains("pid", d, 1, single)
     assert (p.kp[0], p.kd[1], p.ki[2]) == (400, 40, 100)
-    # a file missing a controller's section is read as that controller's gains and refused
+    # a file with sections but none for this controller is refused, naming the sections it has
     with pytest.raises(InputError, match="no .pid. section"):
         load_gains("pid", d, 1, many)
     bad = tmp_path / "bad.yaml"
