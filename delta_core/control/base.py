@@ -130,4 +130,4 @@ class Controller:
 
 def mv(A, x):
     """Batched matrix-vector product (K, 3, 3) @ (K, 3)."""
-    return np.einsum("kij,kj->ki", A, x)
+    return np.matmul(A, x[..., None])[..., 0]   # einsum's parsing costs more than the product here
