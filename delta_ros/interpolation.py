@@ -3,8 +3,8 @@ joint_trajectory_controller does it (``interpolation_method: splines``):
 quintic segments when points carry positions, velocities and accelerations,
 cubic with positions and velocities, linear with positions only.  Before the
 first point the segment starts from the state given as ``start`` (the
-controller's state when the trajectory began); after the last point the last
-position is held at rest.  No ROS imports: plain numpy.
+controller's state when the trajectory began); at the last point its own
+values are returned, after it the last position is held at rest.  No ROS imports: plain numpy.
 """
 from __future__ import annotations
 
@@ -74,6 +74,9 @@ class PiecewiseSpline:
         """(x, dx, ddx) at ``t_ns`` (relative to the trajectory start)."""
         t = self.t_ns
         if t_ns >= t[-1]:
+            if t_ns == t[-1]:          # the last point itself, with its own rates
+                return (self.x[-1].copy(), self._zero.copy() if self.dx is None else self.dx[-1].copy(),
+                        self._zero.copy() if self.ddx is None else self.ddx[-1].copy())
             return self.x[-1].copy(), self._zero.copy(), self._zero.copy()
         if t_ns < t[0]:       # before the first knot and no start state: hold it
             return self.x[0].copy(), self._zero.copy(), self._zero.copy()

@@ -86,7 +86,11 @@ def build_config(v) -> GeneratorConfig:
     P0, _, _ = path.evaluate(0.0)
     check_pose(desc, P0)                    # a path that starts outside is refused now
     duration = v["duration_s"]
-    if duration == 0.0:
+    if v["forever"]:
+        if not v["window_s"]:
+            raise ValueError("forever needs window_s > 0 (an endless path goes out in windows)")
+        duration = 0.0                       # 0 ns below: no end
+    elif duration == 0.0:
         duration = default_duration(path) or 0.0
     rate = v["sample_rate_hz"]
     period_ns = seconds_to_ns(1.0 / rate)
@@ -98,8 +102,9 @@ def build_config(v) -> GeneratorConfig:
         raise ValueError(f"lead_s ({v['lead_s']}) must be shorter than window_s ({v['window_s']})")
     if window_ns and window_ns < 2 * period_ns:
         raise ValueError("window_s must hold at least two samples")
-    if duration == 0.0 and not window_ns:
-        raise ValueError("a path without duration or period needs duration_s > 0 or window_s > 0")
+    if duration == 0.0 and not v["forever"]:
+        raise ValueError("a path without duration or period needs duration_s > 0 (or forever with "
+                         "window_s > 0)")
     return GeneratorConfig(desc, path, seconds_to_ns(duration), period_ns, window_ns, lead_ns,
                            v["frame_id"], v["max_velocity_m_s"], v["max_acceleration_m_s2"],
                            v["autostart"], seconds_to_ns(v["start_delay_s"]))
@@ -130,7 +135,8 @@ class TrajectoryGeneratorNode(Node):
             Param("max_acceleration_m_s2", 2.0, "acceleration limit of point_to_point moves and goals",
                   low=1e-6),
             Param("duration_s", 0.0, "length of the published trajectory; 0 = the path's own "
-                  "duration or one period (with window_s > 0: 0 streams forever)", low=0.0),
+                  "duration or one period", low=0.0),
+            Param("forever", False, "stream the path until ~/stop (needs window_s > 0)"),
             Param("sample_rate_hz", 1000.0, "sampling rate of the published points", low=1.0,
                   high=20000.0),
             Param("window_s", 0.0, "send the trajectory in windows of this length; 0 = one message",

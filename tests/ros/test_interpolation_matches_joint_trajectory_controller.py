@@ -46,6 +46,8 @@ def test_after_the_last_point_the_last_position_is_held_at_rest():
     sp = PiecewiseSpline([0, NS], [[0.0, 0, 0], [1.0, 2, 3]], [[0.0] * 3, [1.0] * 3], [[0.0] * 3] * 2)
     x, dx, ddx = sp.evaluate(5 * NS)
     assert x.tolist() == [1.0, 2.0, 3.0] and not dx.any() and not ddx.any()
+    x, dx, ddx = sp.evaluate(NS)                     # the last point itself keeps its rates
+    assert x.tolist() == [1.0, 2.0, 3.0] and dx.tolist() == [1.0] * 3
 
 
 def test_a_late_first_point_is_reached_from_the_start_state():

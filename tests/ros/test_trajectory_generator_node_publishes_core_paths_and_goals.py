@@ -126,3 +126,12 @@ def test_bad_parameters_are_refused_at_start(ros_context, params, fragment):
     with pytest.raises(ParameterError, match=fragment):
         TrajectoryGeneratorNode(context=ros_context, parameter_overrides=[
             Parameter(k, value=v) for k, v in params.items()])
+
+
+def test_forever_streams_window_after_window_until_stop(spinner, rig):
+    node, drv, got = rig(sample_rate_hz=100.0, window_s=0.1, lead_s=0.05, forever=True)
+    spinner.until(lambda: len(got) >= 6, 10.0, "six windows of an endless path")
+    parts = [parse_platform_trajectory(m) for m in got]
+    assert all(np.array_equal(a.x[-1], b.x[0]) for a, b in zip(parts, parts[1:]))
+    T = reference(load_robot("3rus")).period
+    assert (parts[-1].start_ns - parts[0].start_ns) * 1e-9 >= 0.5 - 1e-9 and T == 1.0
