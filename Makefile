@@ -20,8 +20,15 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[dev,ros]"
 	touch $(STAMP)
 
+# The main job: the 3RUS reference circle through trajectory -> IK -> controller
+# -> simulated robot over DDS (sim clock), with the stepper bridge and the board
+# emulator following the same joint trajectory; then the thesis's
+# inverse-dynamics model comparison.  Summaries on stdout, PNGs in $(OUT)/.
 demo: $(STAMP)
-	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-61} $(PY) -m delta_core.demo --out $(OUT)
+	mkdir -p $(OUT)
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-61} $(VENV)/bin/delta-ros run emulated --robot 3rus --duration 2 \
+		--plot $(OUT)/ros_pipeline_3rus.png --record $(OUT)/ros_pipeline_3rus.mcap
+	$(PY) -m delta_core.demo --out $(OUT)
 
 test: $(STAMP)
 	$(PY) -m pytest -n 2 -q tests
