@@ -178,8 +178,10 @@ def main(argv=None) -> int:
             r = run(RunOptions(mode="sim", robot=a.robot, duration_s=a.sim_seconds, processes=procs,
                                status=False), context=ctx)
             s = r.summary
-            gap = float(np.linalg.norm(r.P - core.x[: len(r.P)], axis=1).max()) if len(r.P) == len(core.x) \
-                else None
+            # the same samples by time (a child-process monitor may miss the first state)
+            k = np.rint(r.t * 1000.0).astype(int)
+            ok = (k >= 0) & (k < len(core.x))
+            gap = float(np.linalg.norm(r.P[ok] - core.x[k[ok]], axis=1).max()) if ok.any() else None
             base = pp2 if procs else pp1
             key = "processes" if procs else "one_process"
             ros_cost_us = (1.0 / s["loop_rate_hz"] - 1.0 / core_hz) * 1e6

@@ -24,54 +24,64 @@ class LoopAccounting:
     def __init__(self, settle_s: float = 0.2):
         self.settle_s = settle_s
         self._pub = {}           # state stamp -> wall time published
-        self._recv = {}          # command values -> wall time first received
-        self._ident = {}         # command values -> state stamp it answers
+        self._recv = {}          # command values -> wall times received (a held robot repeats them)
+        self._ident = {}         # command values -> stamps of the states they answer
         self._steps = []         # (state stamp, applied values or None, wall time of the step)
         self.cycles = 0
         self.missed = 0
         self.latencies_s = []
-        self._paired = set()
+        self.missed_stamps = []  # stamps of the missed cycles (for plots and diagnosis)
+        self.step_stamps = []    # stamps of every scored cycle
+        self.latency_stamps = [] # the state each latency belongs to
+        self._paired = set()     # stamps whose latency is recorded
 
     def state_published(self, stamp_ns: int, wall: float) -> None:
         self._pub.setdefault(stamp_ns, wall)
 
     def command_received(self, values: tuple, wall: float) -> None:
-        if values not in self._recv:
-            self._recv[values] = wall
-            self._pair(values)
+        self._recv.setdefault(values, []).append(wall)
+        for s in self._ident.get(values, ()):
+            self._pair(values, s)
 
     def command_identified(self, values: tuple, stamp_ns: int) -> None:
-        self._ident[values] = stamp_ns
-        self._pair(values)
+        self._ident.setdefault(values, set()).add(stamp_ns)
+        self._pair(values, stamp_ns)
 
-    def _pair(self, values) -> None:
-        s = self._ident.get(values)
-        if s is None or values not in self._recv or values in self._paired or s not in self._pub:
+    def _pair(self, values, stamp) -> None:
+        if stamp in self._paired or stamp not in self._pub:
             return
-        self._paired.add(values)
-        self.latencies_s.append(self._recv[values] - self._pub[s])
+        pub = self._pub[stamp]
+        after = [w for w in self._recv.get(values, ()) if w >= pub]
+        if after:
+            self._paired.add(stamp)
+            self.latencies_s.append(min(after) - pub)
+            self.latency_stamps.append(stamp)
 
     def step_applied(self, stamp_ns: int, values: tuple | None, wall: float) -> None:
         self._steps.append((stamp_ns, values, wall))
 
     def settle(self, now: float | None = None) -> None:
-        """Score the steps old enough for their identification to have arrived (all if now is None)."""
+        """Score the steps old enough for their identification to have arrived (all if now is None).
+
+        A step is on time when the torque applied over it equals the controller's answer to
+        the state it starts from (a held robot answers many states with the same torque).
+        """
         keep = []
         for stamp, values, wall in self._steps:
             if now is not None and now - wall < self.settle_s:
                 keep.append((stamp, values, wall))
                 continue
             self.cycles += 1
+            self.step_stamps.append(stamp)
             if values is None:
-                self.missed += 1
-                continue
-            answered = self._ident.get(values)
-            if answered is None:     # unidentified: received after the state went out?
-                ok = self._recv.get(values, -1.0) >= self._pub.get(stamp, float("inf"))
-            else:
-                ok = answered == stamp
+                ok = False
+            elif values in self._ident:
+                ok = stamp in self._ident[values]
+            else:                    # unidentified: received after the state went out?
+                ok = any(w >= self._pub.get(stamp, float("inf")) for w in self._recv.get(values, ()))
             if not ok:
                 self.missed += 1
+                self.missed_stamps.append(stamp)
         self._steps = keep
         if now is not None and len(self._pub) > 20000:
             self._prune(now)
@@ -79,7 +89,21 @@ class LoopAccounting:
     def _prune(self, now: float) -> None:
         old = now - 10 * self.settle_s
         self._pub = {s: w for s, w in self._pub.items() if w >= old}
-        recent = {v for v, w in self._recv.items() if w >= old}
-        self._recv = {v: self._recv[v] for v in recent}
-        self._ident = {v: s for v, s in self._ident.items() if v in recent}
-        self._paired &= recent
+        recv = {}
+        for v, ws in self._recv.items():
+            ws = [w for w in ws if w >= old]
+            if ws:
+                recv[v] = ws
+        self._recv = recv
+        self._ident = {v: {s for s in ss if s in self._pub} for v, ss in self._ident.items() if v in recv}
+        self._paired = {s for s in self._paired if s in self._pub}
+
+    def window(self, start_ns: int, end_ns: int) -> tuple:
+        """(cycles, missed, latencies) of the cycles that start in [start_ns, end_ns)."""
+        import numpy as np
+        st = np.asarray(self.step_stamps, dtype=np.int64)
+        ms = np.asarray(self.missed_stamps, dtype=np.int64)
+        ls = np.asarray(self.latency_stamps, dtype=np.int64)
+        lat = np.asarray(self.latencies_s, dtype=float)
+        inside = lambda a: (a >= start_ns) & (a < end_ns)  # noqa: E731
+        return int(inside(st).sum()), int(inside(ms).sum()), lat[inside(ls)] if ls.size else lat[:0]

@@ -96,13 +96,15 @@ def node_parameters(opts: RunOptions) -> dict:
     """Parameters of every node of the run, by node name (plain values)."""
     sim_time = opts.clock == "sim"
     n_samples = opts.duration_s * opts.rate_hz
+    # sim clock: long runs go out in 1 s windows (small messages, bounded memory); wall
+    # clock: in one message up to 60 s (processing a window stalls a one-process loop),
+    # started far enough ahead for IK and controller to have it before its first point
+    windowed = n_samples > (5000 if sim_time else 60_000 * max(1.0, opts.rate_hz / 1000.0))
+    lead_s = 1.0 + 1e-4 * min(n_samples, 60_000)
     gen = dict(robot=opts.robot, path=opts.path, period_s=float(opts.period_s),
                duration_s=float(opts.duration_s), sample_rate_hz=float(opts.rate_hz),
-               # long runs go out in 1 s windows (small messages, bounded memory)
-               window_s=1.0 if n_samples > 5000 else 0.0, use_sim_time=sim_time,
-               # wall clock: the runner starts it once the robot is up (and a little ahead,
-               # so that IK and controller have it before its first point)
-               autostart=sim_time or opts.mode == "hardware", start_delay_s=0.0 if sim_time else 0.3)
+               window_s=1.0 if windowed else 0.0, use_sim_time=sim_time,
+               autostart=sim_time or opts.mode == "hardware", start_delay_s=0.0 if sim_time else lead_s)
     params = {
         "trajectory_generator": gen,
         "inverse_kinematics": dict(robot=opts.robot, use_sim_time=sim_time),
@@ -255,10 +257,12 @@ class HotColdExecutor:
 
     rclpy rebuilds its wait set from every entity of its nodes on each wait,
     so a wait costs more the more nodes, services and subscriptions it
-    holds.  The per-cycle nodes (controller, simulator, the observer) get one
-    executor; the others (generator, IK, bridge), whose callbacks are rare,
-    another that is polled every ``cold_period_s``.  Each executor is always
-    spun with the same timeout (rclpy starts a new wait whenever it changes).
+    holds.  The per-cycle nodes (controller, simulator, the observer) get an
+    executor of their own; the others (generator, IK, bridge), whose
+    callbacks are rare, another that is polled every ``cold_period_s``.
+    Each executor is always spun with the same timeout (rclpy starts a new
+    wait whenever it changes).  (A background thread for the second one was
+    measured to stall the loop more, through the GIL, than polling it.)
     """
 
     HOT = ("controller", "simulator", "monitor")
@@ -367,7 +371,7 @@ def run(opts: RunOptions, context=None) -> RunResult:
             for name in upstream:
                 children.start(name)
         else:
-            gen = add(TrajectoryGeneratorNode, "trajectory_generator")
+            add(TrajectoryGeneratorNode, "trajectory_generator")
             add(InverseKinematicsNode, "inverse_kinematics")
             ctrl = add(ControllerNode, "controller") if "controller" in params else None
         if "stepper_bridge" in params:
@@ -399,15 +403,21 @@ def run(opts: RunOptions, context=None) -> RunResult:
                 sim = add(SimulatorNode, "simulator")
         if wall_start:
             spin_until(lambda: monitor.error_t, 60.0, "the controller to hold the robot")
-            if opts.processes:
-                from std_srvs.srv import Trigger
-                cli = monitor.create_client(Trigger, "/trajectory_generator/start")
-                spin_until(cli.service_is_ready, 30.0, "the trajectory generator's ~/start")
-                fut = cli.call_async(Trigger.Request())
-                spin_until(fut.done, 30.0, "the trajectory generator to start")
-            else:
-                gen.start()
+            from std_srvs.srv import Trigger
+            cli = monitor.create_client(Trigger, "/trajectory_generator/start")
+            spin_until(cli.service_is_ready, 30.0, "the trajectory generator's ~/start")
+            fut = cli.call_async(Trigger.Request())
+            spin_until(fut.done, 30.0, "the trajectory generator to start")
             spin_until(lambda: monitor.joint_trajectories, 60.0, "the joint trajectory")
+        # what exists now lives to the end: keep it out of the collector's scans (a full
+        # collection over a large heap is a stall of tens of ms in a wall-clock loop)
+        import gc
+        gc.collect()
+        gc.freeze()
+        if opts.clock == "wall":
+            # a full collection is a stall of tens of ms (measured: up to 80 ms) that a
+            # real-time loop cannot afford; reference cycles wait for the end of the run
+            gc.disable()
         wall0 = time.perf_counter()
         expected = opts.duration_s
         limit = opts.timeout_s or (expected * 4 + 60.0 if opts.clock == "wall" else 600.0 + 20 * expected)
@@ -423,8 +433,8 @@ def run(opts: RunOptions, context=None) -> RunResult:
         def finished():
             if "simulator" not in params:
                 return bridge_done()
-            if sim is not None and opts.clock == "sim":
-                return sim.done
+            if sim is not None and (opts.clock == "sim" or sim.done):
+                return sim.done            # (wall clock: done only when the plant had to stop)
             return monitor.origin_ns is not None and monitor.last_time_s >= expected - 1e-9
 
         while not finished():
@@ -466,6 +476,9 @@ def run(opts: RunOptions, context=None) -> RunResult:
             plot_run(monitor, out, opts.plot)
         return RunResult(out, t, P, Pd)
     finally:
+        import gc
+        gc.enable()
+        gc.unfreeze()
         if recorder is not None:
             recorder.close()
         if children is not None:
@@ -493,10 +506,25 @@ def _summarise(opts: RunOptions, monitor, sim, bridge, wall: float) -> dict:
 
     s = monitor.summary(opts.t_from_s)
     cycles = max(0, len(set(monitor.pose_t)) - 1)      # steps between the first and last state
+    sim_error = None
+    sim_cycles_window = None
+    if sim is not None:
+        cycles = sim.cycles                              # wall clock: with the overrun steps
+        sim_error = sim.last_error or None
+    elif monitor.diagnostics.get("/simulator") is not None:
+        v = dg.values_of(monitor.diagnostics["/simulator"])
+        cycles = max(cycles, int(v.get("cycles", 0)))
+        sim_error = monitor.diagnostics["/simulator"].message if \
+            monitor.diagnostics["/simulator"].level == dg.ERROR else None
     missed, lat50, lat99 = None, None, None
     if sim is not None:
         missed = sim.missed
         lat = np.asarray(sim.latencies_s)
+        if opts.clock == "wall" and monitor.origin_ns is not None:
+            # score the trajectory's time only (not the hold while it was being prepared)
+            c, missed, lat = sim.timing.window(monitor.origin_ns, monitor.end_ns)
+            if c:
+                sim_cycles_window = c
         if lat.size:
             lat50, lat99 = float(np.percentile(lat, 50) * 1e3), float(np.percentile(lat, 99) * 1e3)
     else:
@@ -527,11 +555,20 @@ def _summarise(opts: RunOptions, monitor, sim, bridge, wall: float) -> dict:
         "max_platform_error": s["max_platform_error"], "rms_platform_error": s["rms_platform_error"],
         "max_joint_error": s["max_joint_error"], "rms_joint_error": s["rms_joint_error"],
         "max_abs_command": s.get("max_abs_command"),
-        "cycles": cycles, "missed_cycles": missed,
-        "loop_rate_hz": cycles / wall if wall > 0 else None, "wall_time_s": wall,
+        "cycles": sim_cycles_window or cycles, "missed_cycles": missed,
+        # the loop's own rate: states per wall second between the first and the last one seen
+        "loop_rate_hz": ((len(monitor.pose_wall) - 1) / (monitor.pose_wall[-1] - monitor.pose_wall[0])
+                         if len(monitor.pose_wall) > 1 and monitor.pose_wall[-1] > monitor.pose_wall[0]
+                         else None),
+        "wall_time_s": wall,
+        # real-time pacing: simulated time covered vs the wall time it took (equal when paced)
+        "sim_span_s": (max(monitor.pose_t) - min(monitor.pose_t)) * 1e-9 if monitor.pose_t else None,
+        "wall_span_s": (monitor.pose_wall[-1] - monitor.pose_wall[0]) if monitor.pose_wall else None,
         "latency_p50_ms": lat50, "latency_p99_ms": lat99,
         "steps_commanded": steps_c, "steps_executed": steps_e,
     }
+    if "simulator" in node_parameters(opts):
+        out["simulator_error"] = sim_error
     if "stepper_bridge" in node_parameters(opts):
         out["bridge_error"] = bridge_error or None
     if opts.record:
@@ -558,6 +595,8 @@ def format_summary(s: dict) -> str:
     ]
     if s["steps_commanded"] is not None:
         lines.append(f"  steps commanded {s['steps_commanded']}, executed {s['steps_executed']}")
+    if s.get("simulator_error"):
+        lines.append(f"  simulator: {s['simulator_error']}")
     if s.get("bridge_error"):
         lines.append(f"  stepper bridge: {s['bridge_error']}")
     if s.get("record"):

@@ -10,7 +10,9 @@ platform centre in ``base``) and ``robot_markers``
 
 Clock modes (parameter ``clock``):
   wall  a steady timer at ``rate_hz`` steps the plant by one period with the
-        latest command held (zero-order hold).  Cycle k is *missed* when the
+        latest command held (zero-order hold); when the machine falls behind,
+        the plant steps every period that has passed (real time does not
+        wait), publishing the last state only.  Cycle k is *missed* when the
         command answering state k has not arrived by the next tick or took
         longer than one period; the loop latency is the wall time from
         publishing a state to receiving its command.  Ticks that fire late
@@ -195,6 +197,7 @@ class SimulatorNode(Node):
         self.done = False
         self.cycles = 0
         self.commands = 0
+        self.overrun_steps = 0         # wall mode: periods stepped without a state going out
         self.timing = LoopAccounting()  # wall mode: latency and missed cycles, command by command
         self.tick_lateness_s = []      # wall mode: how late each tick fired
         self._pub_wall = None
@@ -337,9 +340,20 @@ class SimulatorNode(Node):
         if not self._tick_due or self.done or not self.running:
             return
         self._tick_due = False
-        self.timing.step_applied(self.t_ns, self._tau_values, time.perf_counter())
-        if self._step():
-            self._publish()
+        # real time does not wait for a late computer: the robot moves on under the held
+        # command for every period that has passed (each extra one a missed cycle)
+        now = time.perf_counter()
+        period = self.cfg.period_ns * 1e-9
+        n = max(1, int((now - self._t_start) / period) - self.k)
+        for i in range(n):
+            self.timing.step_applied(self.t_ns, self._tau_values, now)
+            if not self._step():
+                return
+            if i:
+                self.overrun_steps += 1
+            if self.cfg.duration_ns and self.k * self.cfg.period_ns >= self.cfg.duration_ns:
+                break
+        self._publish()
 
     # -- output ---------------------------------------------------------------------------
     def _publish(self, resend: bool = False) -> None:
@@ -416,6 +430,7 @@ class SimulatorNode(Node):
             self.get_fully_qualified_name(), level, self.last_error or
             ("done" if self.done else ("running" if self.running else "stopped")),
             clock=self.cfg.clock, sim_time_s=f"{self.sim_time_s:.6f}", cycles=self.cycles,
+            overrun_steps=self.overrun_steps,
             missed_cycles=self.missed, refused=self.refusals.total,
             latency_p50_ms=f"{np.percentile(lat, 50) * 1e3:.3f}" if lat.size else "",
             latency_p99_ms=f"{np.percentile(lat, 99) * 1e3:.3f}" if lat.size else "")))

@@ -44,11 +44,15 @@ def test_child_processes_run_the_same_deterministic_pipeline(ros_context):
 def test_wall_clock_run_of_5_s_at_500_hz(ros_context):
     s = run(RunOptions(mode="sim", robot="3rus", clock="wall", rate_hz=500.0, duration_s=5.0,
                        status=False), context=ros_context).summary
-    assert s["cycles"] >= 2500                               # the path, plus holding before it
-    assert 0 <= s["missed_cycles"] <= s["cycles"]
+    assert s["cycles"] == 2500                               # scored over the path's 5 s
+    # a shared test machine stalls now and then (each stall: missed cycles, the robot moving on
+    # under the held torque); the loop must still be closed most of the time
+    assert 0 <= s["missed_cycles"] <= 0.5 * s["cycles"]
     assert 0 < s["latency_p50_ms"] <= s["latency_p99_ms"]
-    assert s["wall_time_s"] >= 5.0 - 0.05                      # real time, never faster
-    assert s["max_platform_error"] <= 1e-3
+    assert s["sim_span_s"] >= 5.0                              # the whole path was run ...
+    assert abs(s["wall_span_s"] - s["sim_span_s"]) <= 0.05 * s["sim_span_s"]   # ... in real time
+    # the 1 Hz circle moves at 1.9 m/s: a 20 ms stall costs mm; without feedback it would fall
+    assert s["max_platform_error"] <= 1e-2 and s["simulator_error"] is None
 
 
 def test_the_json_summary_is_one_line_with_the_contract_keys(tmp_path):

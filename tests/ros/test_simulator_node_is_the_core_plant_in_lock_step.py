@@ -112,8 +112,11 @@ def test_wall_clock_steps_on_its_own_and_counts_missed_cycles(spinner, rig):
     node, cmd, got = rig(clock="wall", rate_hz=100.0, duration_s=0.2)
     spinner.until(lambda: node.done, 10.0, "20 wall-clock periods")
     assert node.cycles == 20 and node.missed == 20          # nobody sent a command
-    t = [stamp_ns(m.header.stamp) for m in got["states"]]
-    assert np.all(np.diff(t) == 10_000_000)
+    spinner.spin_for(0.1)
+    t = np.array([stamp_ns(m.header.stamp) for m in got["states"]])
+    # whole periods apart; a late tick steps every period that passed (real time goes on)
+    assert np.all(np.diff(t) % 10_000_000 == 0) and t[-1] - t[0] == 20 * 10_000_000
+    assert len(t) + node.overrun_steps == 21
 
 
 def test_markers_show_rigid_links_of_the_right_lengths(spinner, rig):
