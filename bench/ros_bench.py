@@ -110,6 +110,9 @@ def _echo_main() -> int:
         rclpy.spin(n)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():          # (SIGINT may leave the executor on a dead context)
+            raise
     finally:
         n.destroy_node()
         rclpy.try_shutdown()

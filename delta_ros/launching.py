@@ -33,6 +33,11 @@ def run_node(node_cls, args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # Ctrl-C / SIGINT shuts the context down from the signal handler; the executor may
+        # then fail on the dead context instead of raising ExternalShutdownException
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

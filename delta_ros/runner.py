@@ -65,6 +65,7 @@ class RunOptions:
     plot: str | None = None
     # the board link keeps real-time heartbeats: by default the bridge gets its own process
     bridge_process: bool = True
+    trajectory_rate_hz: float = 0.0     # points per second; 0 = automatic (see node_parameters)
     timeout_s: float = 0.0          # wall-time limit; 0 = automatic
     status: bool = True
 
@@ -95,14 +96,19 @@ class RunOptions:
 def node_parameters(opts: RunOptions) -> dict:
     """Parameters of every node of the run, by node name (plain values)."""
     sim_time = opts.clock == "sim"
-    n_samples = opts.duration_s * opts.rate_hz
+    # sim clock: points at every control tick, so the run is the core's run exactly; wall
+    # clock: 100 points/s and the controller's quintic interpolation in between (as with
+    # joint_trajectory_controller: < 1e-10 m off on the reference circles), which keeps the
+    # processing of the trajectory from stalling a one-process loop
+    traj_rate = opts.trajectory_rate_hz or (opts.rate_hz if sim_time else min(opts.rate_hz, 100.0))
+    n_samples = opts.duration_s * traj_rate
     # sim clock: long runs go out in 1 s windows (small messages, bounded memory); wall
     # clock: in one message up to 60 s (processing a window stalls a one-process loop),
     # started far enough ahead for IK and controller to have it before its first point
-    windowed = n_samples > (5000 if sim_time else 60_000 * max(1.0, opts.rate_hz / 1000.0))
-    lead_s = 1.0 + 1e-4 * min(n_samples, 60_000)
+    windowed = n_samples > (5000 if sim_time else 60_000)
+    lead_s = 1.0 + 2e-4 * min(n_samples, 60_000)
     gen = dict(robot=opts.robot, path=opts.path, period_s=float(opts.period_s),
-               duration_s=float(opts.duration_s), sample_rate_hz=float(opts.rate_hz),
+               duration_s=float(opts.duration_s), sample_rate_hz=float(traj_rate),
                window_s=1.0 if windowed else 0.0, use_sim_time=sim_time,
                autostart=sim_time or opts.mode == "hardware", start_delay_s=0.0 if sim_time else lead_s)
     params = {
@@ -627,6 +633,9 @@ def parse_args(argv) -> tuple:
                    help="run the stepper bridge in this process too (default: its own process)")
     p.add_argument("--path", default="reference")
     p.add_argument("--period", type=float, default=0.0)
+    p.add_argument("--trajectory-rate", type=float, default=0.0,
+                   help="points per second of the published trajectory (default: the control rate "
+                        "on the sim clock, 100 on the wall clock)")
     p.add_argument("--from", dest="t_from", type=float, default=1.0)
     p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "Z"))
     p.add_argument("--plot")
@@ -639,7 +648,7 @@ def parse_args(argv) -> tuple:
                       rate_hz=a.rate, port=a.port, record=a.record, processes=a.processes,
                       path=a.path, period_s=a.period, t_from_s=getattr(a, "t_from"),
                       start=tuple(a.start) if a.start else None, plot=a.plot, timeout_s=a.timeout,
-                      bridge_process=not a.bridge_in_process,
+                      bridge_process=not a.bridge_in_process, trajectory_rate_hz=a.trajectory_rate,
                       status=not a.quiet)
     return opts, a.json
 
