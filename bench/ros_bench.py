@@ -10,7 +10,9 @@ Measured in one run on this machine, each against a baseline of the same run:
   and to the core's closed loop without ROS (same controller, plant and rate),
   and the ROS cost per cycle;
 * wall-clock mode at 500 Hz and 1 kHz: missed-cycle fraction and p50/p99 loop
-  latency (state published → its command received) over ``--wall-seconds``.
+  latency (state published → its command received) over ``--wall-seconds``,
+  next to how often the machine itself freezes a bare Python busy loop (the
+  floor for any wall-clock loop here).
 
     python -m bench.ros_bench [--wall-seconds 30] [--sim-seconds 2] [--out DIR]
 
@@ -119,6 +121,27 @@ def _echo_main() -> int:
     return 0
 
 
+def stall_probe(seconds: float, periods=(0.002, 0.001)) -> dict:
+    """How often this machine freezes a running Python thread (no ROS at all).
+
+    A busy loop notes every gap longer than 1 ms between two iterations (the
+    thread was descheduled: other processes, the VM's host).  For a period T,
+    the periods that a gap swallows whole, as a fraction of all periods, are a
+    floor for the missed cycles of any wall-clock loop at 1/T on this machine.
+    """
+    gaps = []
+    t0 = last = time.perf_counter()
+    while last - t0 < seconds:
+        now = time.perf_counter()
+        if now - last > 0.001:
+            gaps.append(now - last)
+        last = now
+    out = {"longest_gap_ms": 1e3 * max(gaps, default=0.0), "gaps_over_1ms": len(gaps)}
+    for T in periods:
+        out[f"frozen_fraction_{int(round(1 / T))}hz"] = sum(int(g // T) for g in gaps) / (seconds / T)
+    return out
+
+
 def _core_rate(robot: str, seconds: float, rate_hz: float) -> tuple:
     """Cycles per second of the core's closed loop (no ROS), and its result."""
     from delta_core import load_robot
@@ -141,6 +164,7 @@ def main(argv=None) -> int:
     p.add_argument("--wall-seconds", type=float, default=30.0)
     p.add_argument("--sim-seconds", type=float, default=2.0)
     p.add_argument("--pingpong-seconds", type=float, default=3.0)
+    p.add_argument("--probe-seconds", type=float, default=10.0)
     p.add_argument("--robot", default="3rus")
     p.add_argument("--out", default=os.environ.get("OUT", "out"))
     a = p.parse_args([] if argv is None else argv)
@@ -199,6 +223,13 @@ def main(argv=None) -> int:
                   f"platform error after 1 s {s['max_platform_error']:.3e} m; |ROS − core| "
                   f"{gap if gap is None else f'{gap:.1e}'} m", flush=True)
 
+        print(f"  machine stall probe (a bare Python busy loop, {a.probe_seconds:g} s) ...", flush=True)
+        probe = stall_probe(a.probe_seconds)
+        out["stall_probe"] = probe
+        print(f"    longest gap {probe['longest_gap_ms']:.1f} ms; periods frozen: "
+              f"{100 * probe['frozen_fraction_500hz']:.2f} % at 500 Hz, "
+              f"{100 * probe['frozen_fraction_1000hz']:.2f} % at 1 kHz (a floor for missed cycles)",
+              flush=True)
         lat = {}
         for rate in (500.0, 1000.0):
             print(f"  wall clock {rate:g} Hz for {a.wall_seconds:g} s ...", flush=True)
