@@ -56,10 +56,10 @@ class Monitor(Node):
                                  event_callbacks=hot_sub_events())
         self.create_subscription(JointTrajectory, "joint_trajectory", self.joint_trajectories.append,
                                  latched_qos(), event_callbacks=hot_sub_events())
-        self.create_subscription(PoseStamped, "platform_pose", self._on_pose, _deep(),
-                                 event_callbacks=hot_sub_events())
-        self.create_subscription(JointState, "tracking_error", self._on_error, _deep(),
-                                 event_callbacks=hot_sub_events())
+        self.pose_sub = self.create_subscription(PoseStamped, "platform_pose", self._on_pose, _deep(),
+                                                 event_callbacks=hot_sub_events())
+        self.error_sub = self.create_subscription(JointState, "tracking_error", self._on_error, _deep(),
+                                                  event_callbacks=hot_sub_events())
         self.create_subscription(DiagnosticArray, dg.TOPIC, self._on_diag, _deep(),
                                  event_callbacks=hot_sub_events())
 

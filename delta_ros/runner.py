@@ -133,6 +133,8 @@ def node_parameters(opts: RunOptions) -> dict:
                    clock_rate_hz=100.0 if sim_time else 0.0)
         if opts.start is not None:
             sim["initial_position"] = [float(x) for x in opts.start]
+        if opts.processes:
+            sim["autostart"] = False          # started by the runner once it is connected
         params["simulator"] = sim
     if opts.mode in ("emulated", "hardware"):
         # the board runs in real time whatever the pipeline's clock; the emulator (or a
@@ -402,7 +404,17 @@ def run(opts: RunOptions, context=None) -> RunResult:
                 spin_until(lambda: monitor.count_subscribers("joint_states") >= 1
                            and monitor.count_publishers("effort_commands") >= 1, 30.0,
                            "the controller to connect")
+                # the plant starts only once this observer is matched to it (and to the
+                # controller), or a fast run could be over before discovery completes
                 children.start("simulator")
+                spin_until(lambda: monitor.pose_sub.get_publisher_count() >= 1
+                           and monitor.error_sub.get_publisher_count() >= 1, 30.0,
+                           "the simulator to connect")
+                from std_srvs.srv import Trigger
+                sim_start = monitor.create_client(Trigger, "/simulator/start")
+                spin_until(sim_start.service_is_ready, 30.0, "the simulator's ~/start")
+                fut = sim_start.call_async(Trigger.Request())
+                spin_until(fut.done, 30.0, "the simulator to start")
             else:
                 if not wall_start:
                     spin_until(lambda: bool(ctrl._segments), 30.0, "the controller to take the trajectory")
@@ -426,7 +438,9 @@ def run(opts: RunOptions, context=None) -> RunResult:
             gc.disable()
         wall0 = time.perf_counter()
         expected = opts.duration_s
-        limit = opts.timeout_s or (expected * 4 + 60.0 if opts.clock == "wall" else 600.0 + 20 * expected)
+        limit = opts.timeout_s or (expected * 4 + 60.0 if opts.clock == "wall"
+                                   else 60.0 + expected * opts.rate_hz / 50.0)   # >= 50 cycles/s
+        progress = [time.perf_counter(), len(monitor.pose_t)]
 
         def bridge_done():
             if bridge is not None:
@@ -446,9 +460,18 @@ def run(opts: RunOptions, context=None) -> RunResult:
         while not finished():
             if children is not None:
                 children.check()
-            if time.perf_counter() - wall0 > limit:
+            now = time.perf_counter()
+            if now - wall0 > limit:
                 raise RunError(f"the run did not finish within {limit:g} s of wall time "
                                f"(reached t = {monitor.last_time_s:.3f} s)")
+            if len(monitor.pose_t) != progress[1]:
+                progress[:] = [now, len(monitor.pose_t)]
+            elif now - progress[0] > 30.0:
+                seen = "; ".join(f"{k}: {v.message} ({', '.join(f'{kv.key}={kv.value}' for kv in v.values[:6])})"
+                                 for k, v in sorted(monitor.diagnostics.items()))
+                raise RunError(f"the loop stalled: no new state for 30 s at t = "
+                               f"{monitor.last_time_s:.3f} s ({len(monitor.pose_t)} states seen); "
+                               f"diagnostics: {seen or 'none'}")
             executor.spin_once(timeout_sec=0.05)
             el = time.perf_counter() - wall0
             t = monitor.last_time_s
