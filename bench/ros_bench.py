@@ -283,9 +283,13 @@ def _plot(out: dict, path: Path) -> None:
             ax2.bar([f"{rate} Hz p50", f"{rate} Hz p99"], [w["latency_p50_ms"], w["latency_p99_ms"]], color=c)
             ax2.axhline(1000.0 / rate, color=c, ls="--", lw=1)
     ax2.set_ylabel("loop latency, ms (dashed: the period)")
-    ax2.set_title("wall-clock latency; missed: " + ", ".join(
+    title = "wall-clock latency; missed: " + ", ".join(
         f"{r} Hz {100 * out[f'wall_{r}hz']['missed_fraction']:.1f} %" for r in (500, 1000)
-        if f"wall_{r}hz" in out))
+        if f"wall_{r}hz" in out)
+    if "stall_probe" in out:
+        title += (f"\n(machine alone freezes {100 * out['stall_probe']['frozen_fraction_500hz']:.1f} % "
+                  f"of 2 ms periods)")
+    ax2.set_title(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -1,7 +1,6 @@
 """Message checks and the throttled refusal log, seen on /rosout by another node."""
 import math
 
-import numpy as np
 import pytest
 import rclpy
 from rcl_interfaces.msg import Log

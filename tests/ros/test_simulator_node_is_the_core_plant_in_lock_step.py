@@ -11,7 +11,6 @@ from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from delta_core import load_robot
-from delta_core.dynamics.reduced import mixed_state
 from delta_core.sim import Plant, PlantState, default_start
 from delta_ros.nodes.simulator import SimulatorNode
 from delta_ros.params import ParameterError
