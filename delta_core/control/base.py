@@ -9,6 +9,7 @@ state (integral, network weights) is owned by the object and exposed as
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,10 +79,15 @@ class Controller:
         """(M̄, C̄, ḡ) of the design model at the measured state; refuses singular states."""
         if compiled.HAVE_NUMBA:
             K = q.shape[0]
+            p = compiled.packed(self.desc)
+            if K == 1:      # the common case, without the stacking below
+                M, C, g, _, s, _, ok, ca, cp = compiled.kernel(p, self.design_model, q[0], dq[0])
+                if ok and ca <= self.desc.max_cond_active and cp <= self.desc.max_cond_passive:
+                    return M[None], C[None], g[None]
             M, C, g = np.empty((K, 3, 3)), np.empty((K, 3, 3)), np.empty((K, 3))
             for k in range(K):
-                M[k], C[k], g[k], _, s, _, ok, ca, cp = compiled.mixed_matrices_single(
-                    self.desc, self.design_model, q[k], dq[k])
+                M[k], C[k], g[k], _, s, _, ok, ca, cp = compiled.kernel(
+                    p, self.design_model, np.ascontiguousarray(q[k]), np.ascontiguousarray(dq[k]))
                 if not (ok and ca <= self.desc.max_cond_active and cp <= self.desc.max_cond_passive):
                     P = s[-3:] if ok else None
                     raise SingularityError("measured configuration is singular or near-singular "
@@ -101,15 +107,15 @@ class Controller:
         if np.size(measured.q) == 3:
             # one robot, the common case: checked in one go (the per-field checks below name the culprit)
             try:
-                allv = np.concatenate([np.ravel(a) for a in (measured.q, measured.dq, desired.q,
-                                                             desired.dq, desired.ddq)]).astype(float)
+                allv = np.concatenate((np.reshape(measured.q, 3), np.reshape(measured.dq, 3), np.reshape(desired.q, 3),
+                                   np.reshape(desired.dq, 3), np.reshape(desired.ddq, 3))).astype(float)
             except (ValueError, TypeError):
                 allv = None
-            if allv is not None and allv.shape == (15,) and np.all(np.isfinite(allv)):
+            if allv is not None and allv.shape == (15,) and math.isfinite(allv.sum()):
                 dt = self._dt(t)
                 tau = self._law(dt, allv[None, 0:3], allv[None, 3:6], allv[None, 6:9], allv[None, 9:12],
                                 allv[None, 12:15])
-                if not np.all(np.isfinite(tau)):
+                if not math.isfinite(tau.sum()):
                     raise SingularityError("controller produced a non-finite torque")
                 return tau[0] if single else tau
         q = _as_batch("measured.q", measured.q)

@@ -38,6 +38,6 @@ class PID(PD):
         self._state["integral"] = np.zeros((1, 3))
 
     def _accel(self, dt, e, de):
-        I = np.broadcast_to(self._state["integral"], e.shape) + e * dt
+        I = self._state["integral"] + e * dt     # (1, 3) broadcasts to K robots on the first tick
         self._state["integral"] = I
         return super()._accel(dt, e, de) - self.gains.ki * I

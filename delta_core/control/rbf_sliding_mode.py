@@ -35,8 +35,10 @@ class RBFSlidingMode(SlidingMode):
         ff, v = self.feedforward(q, dq, qd, dqd, ddqd)
         gn = self.gains
         sig = self.basis(v)
-        W = np.broadcast_to(self._state["W"], (v.shape[0], 3, 3))
-        u = ff - gn.k * v - gn.gamma * (2.0 / np.pi) * np.arctan(v) + (1.0 + gn.eta) * np.einsum("kij,kj->ki", W, sig)
+        W = self._state["W"]
+        if W.shape[0] != v.shape[0]:
+            W = np.broadcast_to(W, (v.shape[0], 3, 3))
+        u = ff - gn.k * v - gn.gamma * (2.0 / np.pi) * np.arctan(v) + (1.0 + gn.eta) * np.matmul(W, sig[..., None])[..., 0]
         # ẇ_i = −η σ_i v: column i of W moves along −v, weighted by σ_i
         self._state["W"] = W - gn.eta * dt * v[:, :, None] * sig[:, None, :]
         return u

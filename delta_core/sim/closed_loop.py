@@ -110,10 +110,11 @@ def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P
         tk = t[k]
         state = PlantState(tk, state.q, state.dq)
         tau = controller.update(tk, JointTarget(qd[k], dqd[k], ddqd[k]), JointMeasurement(state.q, state.dq))
-        tau = np.broadcast_to(tau, state.q.shape)
-        Q.append(state.q.copy())
-        DQ.append(state.dq.copy())
-        TAU.append(plant._saturate(tau))
+        if tau.shape != state.q.shape:
+            tau = np.broadcast_to(tau, state.q.shape)
+        Q.append(state.q)        # Plant.step returns new arrays: no copies needed
+        DQ.append(state.dq)
+        TAU.append(tau if plant.torque_limit is None else plant._saturate(tau))
         if "W" in controller._state:
             W.append(np.broadcast_to(controller._state["W"], (K, 3, 3)).copy())
         if k + 1 < n:

@@ -185,11 +185,15 @@ class Plant:
     def step(self, state: PlantState, tau, dt: float) -> PlantState:
         """Advance by dt with τ held constant (zero-order hold)."""
         single = np.ndim(state.q) == 1
-        q, dq = np.atleast_2d(state.q).astype(float), np.atleast_2d(state.dq).astype(float)
-        tau = np.broadcast_to(np.asarray(tau, dtype=float), q.shape)
+        q = np.array(state.q, dtype=float, ndmin=2)     # copies: the caller's arrays stay as they are
+        dq = np.array(state.dq, dtype=float, ndmin=2)
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != q.shape:
+            tau = np.broadcast_to(tau, q.shape)
         if self.torque_limit is not None:
             tau = self._saturate(tau)
-        check_finite("torque", tau)
+        if not math.isfinite(tau.sum()):   # one reduction; the detailed check names the sample
+            check_finite("torque", tau)
         if not (dt > 0 and np.isfinite(dt)):
             raise InputError("dt", f"must be a positive time step, got {dt!r}")
         t = state.t
@@ -223,7 +227,7 @@ class Plant:
                 raise SingularityError(f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}")
             y = sol.y[:, -1].reshape(2, K, 3)
             q, dq, t = y[0], y[1], t + dt
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+        if not math.isfinite(q.sum() + dq.sum()):
             raise SingularityError(f"the plant state became non-finite at t = {t:.6g} s")
         return PlantState(t, q[0] if single else q, dq[0] if single else dq)
 
@@ -244,7 +248,6 @@ class Plant:
         K = q.shape[0]
         scale = np.broadcast_to(np.asarray(self.scale, dtype=float), (K,))
         h = dt / self.substeps
-        q, dq = q.copy(), dq.copy()
         for _ in range(self.substeps):
             if self.disturbance is None:
                 d3 = np.zeros((K, 3, self._n))
@@ -256,7 +259,7 @@ class Plant:
                 if not worst <= self._max_cond:
                     self._refuse(t + h, k, K, worst)
             t = t + h
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+            if not math.isfinite(q.sum() + dq.sum()):
                 raise SingularityError(f"the plant state became non-finite at t = {t:.6g} s "
                                        "(it passed through a singular configuration)")
         return q, dq, t
