@@ -39,8 +39,8 @@ from ..dynamics import energies, get_model, matrices
 from ..dynamics.reduced import mixed_state
 from ..errors import InputError, SingularityError, check_finite
 from ..kinematics import conditioning, inverse_kinematics
-from .closed_loop import SimulationResult, default_start, desired_joints
-from .plant import PlantState, spec_disturbance
+from .closed_loop import SimulationResult, run_setup
+from .plant import PlantState, spec_disturbance, torque_limits
 
 # thesis constants (appendix xvdot / xvdot_error)
 ALPHA_EXACT = 1.0 / 0.001
@@ -100,11 +100,7 @@ class BaumgartePlant:
             raise InputError("max_evaluations", f"must be a positive integer, got {self.max_evaluations!r}")
         if self.method not in METHODS:
             raise InputError("method", f"must be one of {METHODS}, got {self.method!r}")
-        if self.torque_limit is not None:
-            lim = np.broadcast_to(np.asarray(self.torque_limit, dtype=float), (3,)).copy()
-            if not np.all(lim > 0):
-                raise InputError("torque_limit", f"must be positive, got {self.torque_limit!r}")
-            object.__setattr__(self, "torque_limit", lim)
+        object.__setattr__(self, "torque_limit", torque_limits(self.torque_limit))
 
     @classmethod
     def perturbed(cls, desc, scale: float = 1.2, **kw) -> "BaumgartePlant":
@@ -256,16 +252,8 @@ def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P
     the next tick), same ``SimulationResult``; ``plant`` defaults to the exact
     model-1 DAE.  ``result.weights`` is None unless the controller has "W".
     """
-    if not (duration > 0 and rate_hz > 0 and np.isfinite(duration) and np.isfinite(rate_hz)):
-        raise InputError("duration/rate", f"must be positive, got {duration!r} s at {rate_hz!r} Hz")
     plant = BaumgartePlant(desc) if plant is None else plant
-    dt = 1.0 / rate_hz
-    n = int(round(duration * rate_hz)) + 1
-    t = np.arange(n) * dt
-    qd, dqd, ddqd, Pd = desired_joints(desc, path, t)
-    if P0 is None:
-        P0 = default_start(desc)
-        P0 = Pd[0] if P0 is None else P0
+    dt, n, t, qd, dqd, ddqd, Pd, P0 = run_setup(desc, path, duration, rate_hz, P0)
     state = plant.initial_state(P0)
     controller.reset()
     Q, DQ, X, TAU, RF, RV, W = [], [], [], [], [], [], []

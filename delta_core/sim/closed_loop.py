@@ -81,6 +81,23 @@ def default_start(desc):
     return {"3rus": (0.31, -0.01, -0.695), "3pus": (-0.04, -0.01, -0.495)}.get(desc.name)
 
 
+def run_setup(desc, path, duration, rate_hz, P0):
+    """Shared by every closed-loop harness: the tick grid, the desired joints, the start point.
+
+    Returns (dt, n, t, qᵈ, q̇ᵈ, q̈ᵈ, Pᵈ, P0); the whole path is refused before anything moves.
+    """
+    if not (duration > 0 and rate_hz > 0 and np.isfinite(duration) and np.isfinite(rate_hz)):
+        raise InputError("duration/rate", f"must be positive, got {duration!r} s at {rate_hz!r} Hz")
+    dt = 1.0 / rate_hz
+    n = int(round(duration * rate_hz)) + 1
+    t = np.arange(n) * dt
+    qd, dqd, ddqd, Pd = desired_joints(desc, path, t)
+    if P0 is None:
+        P0 = default_start(desc)
+        P0 = Pd[0] if P0 is None else P0
+    return dt, n, t, qd, dqd, ddqd, Pd, P0
+
+
 def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P0=None,
              plant: Plant | None = None, progress: Callable[[float], None] | None = None) -> SimulationResult:
     """Run ``controller`` on ``plant`` (default: exact model 1) along ``path``.
@@ -89,16 +106,8 @@ def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P
     refused if any sample is unreachable or near-singular, before anything
     moves).  ``P0``: the plant's start point, at rest (default: SPEC §4.3).
     """
-    if not (duration > 0 and rate_hz > 0 and np.isfinite(duration) and np.isfinite(rate_hz)):
-        raise InputError("duration/rate", f"must be positive, got {duration!r} s at {rate_hz!r} Hz")
     plant = Plant(desc) if plant is None else plant
-    dt = 1.0 / rate_hz
-    n = int(round(duration * rate_hz)) + 1
-    t = np.arange(n) * dt
-    qd, dqd, ddqd, Pd = desired_joints(desc, path, t)
-    if P0 is None:
-        P0 = default_start(desc)
-        P0 = Pd[0] if P0 is None else P0
+    dt, n, t, qd, dqd, ddqd, Pd, P0 = run_setup(desc, path, duration, rate_hz, P0)
     st0 = plant.initial_state(P0)
     K = np.size(np.asarray(plant.scale))
     q = np.tile(st0.q, (K, 1))

@@ -39,6 +39,16 @@ def spec_disturbance(desc) -> Callable[[float], np.ndarray]:
     return d
 
 
+def torque_limits(value):
+    """Validated actuator limits (3,) (one number for all joints), or None for no saturation."""
+    if value is None:
+        return None
+    lim = np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()
+    if not np.all(lim > 0):
+        raise InputError("torque_limit", f"must be positive, got {value!r}")
+    return lim
+
+
 @dataclass(frozen=True)
 class PlantState:
     """Time and active-joint state; q, dq have shape (3,) or (K, 3)."""
@@ -80,11 +90,7 @@ class Plant:
             raise InputError("substeps", f"must be an integer >= 1, got {self.substeps!r}")
         if self.method not in ("rk4", "adaptive"):
             raise InputError("method", f"must be 'rk4' or 'adaptive', got {self.method!r}")
-        if self.torque_limit is not None:
-            lim = np.broadcast_to(np.asarray(self.torque_limit, dtype=float), (3,)).copy()
-            if not np.all(lim > 0):
-                raise InputError("torque_limit", f"must be positive, got {self.torque_limit!r}")
-            object.__setattr__(self, "torque_limit", lim)
+        object.__setattr__(self, "torque_limit", torque_limits(self.torque_limit))
 
     @classmethod
     def perturbed(cls, desc, scale: float = 1.2, **kw) -> "Plant":
