@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from delta_core import load_robot
+from delta_core.progress import Progress
 from delta_core.dynamics import inverse_dynamics, inverse_dynamics_point, matrices, projection
 from delta_core.kinematics import inverse_kinematics
 from delta_core.kinematics.newton import trajectory_ik
@@ -56,6 +57,7 @@ def literal_loop(desc, t, P, dP, ddP):
 def main() -> None:
     N = 100_000
     rows = []
+    bar = Progress("core bench")
     for name in ("3rus", "3pus"):
         d = load_robot(name)
         t, P, dP, ddP = circle(d, N)
@@ -65,8 +67,8 @@ def main() -> None:
         for m in (1, 2):
             tid = timed(lambda: inverse_dynamics(d, P, dP, ddP, model=m))
             rows.append((name, f"batched IK + inverse dynamics, model {m}", N / tid, "samples/s"))
-            sys.stderr.write(f"\r{name} model {m} done ")
-    sys.stderr.write("\n")
+            bar.update((2 * (name == "3pus") + m) / 4, f"{name} model {m}")
+    bar.close()
     d = load_robot("3rus")
     t, P, dP, ddP = circle(d, 2000)
     lat, lat_np = [], []

@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from delta_core.control import make_controller
+from delta_core.progress import Progress
 from delta_core.robot import load_robot
 from delta_core.sim import Plant, simulate
 from delta_core.sim.baumgarte import BaumgartePlant
@@ -72,12 +73,13 @@ def say(msg: str) -> None:
 
 
 def progress(label: str):
-    """A progress line on stderr (overwritten in place)."""
+    """A progress callback (fraction 0..1) drawn on a terminal only."""
+    bar = Progress("  " + label)
+
     def cb(frac):
-        sys.stderr.write(f"\r  {label}: {100 * frac:5.1f} %")
+        bar.update(frac)
         if frac >= 1.0:
-            sys.stderr.write("\r" + " " * (len(label) + 14) + "\r")
-        sys.stderr.flush()
+            bar.close()
     return cb
 
 

@@ -8,7 +8,6 @@ in lock-step (one batched plant), so the 16 cases cost 8 runs.
 from __future__ import annotations
 
 import csv
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import math
 
 from .control import CONTROLLERS, make_controller
 from .errors import DeltaError
+from .progress import Progress
 from .sim import Plant, simulate
 
 COLUMNS = ("controller", "design_model", "plant", "max_joint_error", "rms_joint_error",
@@ -42,13 +42,11 @@ def run_comparison(desc, gains="text", duration: float = 2.0, rate_hz: float = 1
     path = reference_path(desc) if path is None else path
     rows, results = [], {}
     combos = [(c, m) for c in CONTROLLERS for m in (1, 2)]
+    shown = Progress(f"compare {desc.name}") if progress else None
     for i, (c, m) in enumerate(combos):
         def bar(frac, i=i, c=c, m=m):
-            if progress:
-                done = (i + frac) / len(combos)
-                n = int(30 * done)
-                sys.stderr.write(f"\r[{'#' * n}{'.' * (30 - n)}] {100 * done:5.1f}%  {c:8s} model {m}  ")
-                sys.stderr.flush()
+            if shown:
+                shown.update((i + frac) / len(combos), f"{c} model {m}")
         try:
             res = simulate(desc, make_controller(c, desc, m, gains), path, duration, rate_hz,
                            plant=Plant.exact_and_perturbed(desc), progress=bar)
@@ -71,8 +69,8 @@ def run_comparison(desc, gains="text", duration: float = 2.0, rate_hz: float = 1
                 s = r.summary(t_from)
                 row.update({k2: s[k2] for k2 in COLUMNS[3:-1]}, diverged="")
             rows.append(row)
-    if progress:
-        sys.stderr.write("\n")
+    if shown:
+        shown.close()
     return Comparison(desc.name, str(gains), rows, results)
 
 
