@@ -22,7 +22,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from . import diagnostics as dg
 from .convert import parse_platform_trajectory
 from .interpolation import PiecewiseSpline
-from .qos import hot_sub_events, latched_qos
+from .qos import hot_sub_events, subscription_qos
 from .validation import MessageError, stamp_ns
 
 
@@ -52,10 +52,10 @@ class Monitor(Node):
         self.joint_trajectories = []
         self.bridge_states = []      # (t_ns, q1, q2, q3) from the stepper bridge
         self.diagnostics = {}        # latest DiagnosticStatus per name
-        self.create_subscription(MultiDOFJointTrajectory, "platform_trajectory", self._on_traj, latched_qos(),
+        self.create_subscription(MultiDOFJointTrajectory, "platform_trajectory", self._on_traj, subscription_qos(),
                                  event_callbacks=hot_sub_events())
         self.create_subscription(JointTrajectory, "joint_trajectory", self.joint_trajectories.append,
-                                 latched_qos(), event_callbacks=hot_sub_events())
+                                 subscription_qos(), event_callbacks=hot_sub_events())
         self.pose_sub = self.create_subscription(PoseStamped, "platform_pose", self._on_pose, _deep(),
                                                  event_callbacks=hot_sub_events())
         self.error_sub = self.create_subscription(JointState, "tracking_error", self._on_error, _deep(),

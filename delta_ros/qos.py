@@ -2,8 +2,17 @@
 
 control: joint_states, effort_commands, tracking_error, platform_pose —
     reliable, volatile, keep last 10 (a lock-step loop must not lose a message).
-latched: platform_trajectory, joint_trajectory — reliable, transient local,
-    keep last 1, so a node started later still gets the current trajectory.
+latched: platform_trajectory, joint_trajectory — published reliable, transient
+    local, keep last 1, so a transient-local subscriber started later (RViz,
+    ``ros2 topic echo --qos-durability transient_local``, a recorder) still
+    gets the current trajectory.
+subscriptions: every subscription, also of the latched topics, is reliable and
+    VOLATILE (keep last 10): a publisher with the default QoS (what
+    ``ros2 topic pub`` and rclcpp/rclpy clients use: reliable, volatile, depth
+    10) matches it — a transient-local subscription would not match a volatile
+    publisher ("incompatible QoS ... DURABILITY").  The price: a node started
+    after a trajectory was published does not get it; the runner and
+    ``delta_ros.Pipeline`` start the consumers first.
 """
 from __future__ import annotations
 
@@ -20,6 +29,11 @@ def latched_qos() -> QoSProfile:
     return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1,
                       reliability=QoSReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def subscription_qos(depth: int = 10) -> QoSProfile:
+    """Reliable, volatile, keep last ``depth``: accepts default-QoS and latched publishers."""
+    return control_qos(depth)
 
 
 def hot_pub_events():

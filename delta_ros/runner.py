@@ -110,7 +110,8 @@ def node_parameters(opts: RunOptions) -> dict:
     gen = dict(robot=opts.robot, path=opts.path, period_s=float(opts.period_s),
                duration_s=float(opts.duration_s), sample_rate_hz=float(traj_rate),
                window_s=1.0 if windowed else 0.0, use_sim_time=sim_time,
-               autostart=sim_time or opts.mode == "hardware", start_delay_s=0.0 if sim_time else lead_s)
+               # started by the runner once every consumer is subscribed (volatile subscriptions)
+               autostart=False, start_delay_s=0.0 if sim_time else lead_s)
     params = {
         "trajectory_generator": gen,
         "inverse_kinematics": dict(robot=opts.robot, use_sim_time=sim_time),
@@ -397,8 +398,22 @@ def run(opts: RunOptions, context=None) -> RunResult:
         # sim clock: the joint trajectory must be in place before the plant starts (lock step);
         # wall clock: the robot comes up first, held by the controller, then the path starts
         wall_start = opts.clock == "wall" and "controller" in params
-        if not wall_start:
+
+        def start_generator():
+            # subscriptions are volatile: the path goes out once every consumer listens
+            want = {"platform_trajectory": ["inverse_kinematics"],
+                    "joint_trajectory": [n for n in ("controller", "stepper_bridge") if n in params]}
+            spin_until(lambda: all(subscribed(monitor, t, n) for t, n in want.items()), 30.0,
+                       "the nodes to subscribe to the trajectories")
+            from std_srvs.srv import Trigger
+            cli = monitor.create_client(Trigger, "/trajectory_generator/start")
+            spin_until(cli.service_is_ready, 30.0, "the trajectory generator's ~/start")
+            fut = cli.call_async(Trigger.Request())
+            spin_until(fut.done, 30.0, "the trajectory generator to start")
             spin_until(lambda: monitor.joint_trajectories, 60.0, "the joint trajectory")
+
+        if not wall_start:
+            start_generator()
         if "controller" in params:
             if opts.processes:
                 spin_until(lambda: monitor.count_subscribers("joint_states") >= 1
@@ -421,12 +436,7 @@ def run(opts: RunOptions, context=None) -> RunResult:
                 sim = add(SimulatorNode, "simulator")
         if wall_start:
             spin_until(lambda: monitor.error_t, 60.0, "the controller to hold the robot")
-            from std_srvs.srv import Trigger
-            cli = monitor.create_client(Trigger, "/trajectory_generator/start")
-            spin_until(cli.service_is_ready, 30.0, "the trajectory generator's ~/start")
-            fut = cli.call_async(Trigger.Request())
-            spin_until(fut.done, 30.0, "the trajectory generator to start")
-            spin_until(lambda: monitor.joint_trajectories, 60.0, "the joint trajectory")
+            start_generator()
         # what exists now lives to the end: keep it out of the collector's scans (a full
         # collection over a large heap is a stall of tens of ms in a wall-clock loop)
         import gc
@@ -521,6 +531,12 @@ def run(opts: RunOptions, context=None) -> RunResult:
         if own_context:
             rclpy.try_shutdown(context=ctx)
         tmp.cleanup()
+
+
+def subscribed(node, topic: str, names) -> bool:
+    """Every node in ``names`` has a subscription on ``topic`` (as the graph shows it)."""
+    have = {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}
+    return all(n in have for n in names)
 
 
 def spin_for(executor, seconds: float) -> None:

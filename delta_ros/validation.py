@@ -83,7 +83,10 @@ def check_age(msg_ns: int, now_ns: int, max_age_s: float, field: str = "header.s
         return
     age = (now_ns - msg_ns) / NS_PER_S
     if age > max_age_s:
-        raise MessageError(field, f"is stale: {age:.6g} s old (limit {max_age_s:g} s)", "stamp")
+        # days old: a simulated-time stamp read against a wall clock
+        hint = ("; the sender runs on a sim clock: set use_sim_time:=true on this node"
+                if age > 86_400 and msg_ns < 86_400 * NS_PER_S else "")
+        raise MessageError(field, f"is stale: {age:.6g} s old (limit {max_age_s:g} s){hint}", "stamp")
 
 
 class Refusals:

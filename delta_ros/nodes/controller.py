@@ -39,7 +39,7 @@ from ..convert import parse_joint_trajectory, time_msg
 from ..interpolation import PiecewiseSpline
 from ..launching import run_node
 from ..params import Param, ParameterSet, robot_param
-from ..qos import control_qos, hot_pub_events, hot_sub_events, latched_qos
+from ..qos import control_qos, hot_pub_events, hot_sub_events, subscription_qos
 from ..validation import MessageError, Refusals, check_age, float_array, joint_indices, stamp_ns
 
 
@@ -128,7 +128,8 @@ class ControllerNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, dg.TOPIC, 10)
         self.create_subscription(JointState, "joint_states", self._on_state, control_qos(),
                                  event_callbacks=hot_sub_events())
-        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, latched_qos())
+        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory,
+                                 subscription_qos())
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -220,7 +221,8 @@ class ControllerNode(Node):
             q, dq = pos[idx], vel[idx]
             t_ns = stamp_ns(msg.header.stamp)
             if t_ns == 0 and self._t0_ns is None and not self.get_parameter("use_sim_time").value:
-                raise MessageError("header.stamp", "is zero (unset)", "stamp")
+                raise MessageError("header.stamp", "is zero (unset); if a simulator publishes /clock "
+                                   "(clock:=sim), run this node with -p use_sim_time:=true", "stamp")
             check_age(t_ns, self.get_clock().now().nanoseconds, self.cfg.max_state_age_s)
             if self._last_ns is not None and t_ns < self._last_ns:
                 raise MessageError("header.stamp", f"went backwards ({(self._last_ns - t_ns) * 1e-9:.6g} s "

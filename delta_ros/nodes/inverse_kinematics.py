@@ -23,7 +23,7 @@ from .. import diagnostics as dg
 from ..convert import joint_trajectory_msg, parse_platform_trajectory
 from ..launching import run_node
 from ..params import Param, ParameterSet, robot_param
-from ..qos import latched_qos
+from ..qos import latched_qos, subscription_qos
 from ..validation import MessageError, Refusals
 
 
@@ -43,7 +43,7 @@ class InverseKinematicsNode(Node):
         self.pub = self.create_publisher(JointTrajectory, "joint_trajectory", latched_qos())
         self.diag_pub = self.create_publisher(DiagnosticArray, dg.TOPIC, 10)
         self.create_subscription(MultiDOFJointTrajectory, "platform_trajectory", self._on_trajectory,
-                                 latched_qos())
+                                 subscription_qos())
         self.published = 0
 
     def _apply(self, desc):

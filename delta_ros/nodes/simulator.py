@@ -22,6 +22,19 @@ Clock modes (parameter ``clock``):
         and as fast as the machine allows.  The other nodes run with
         ``use_sim_time``.  If no command comes for ``resend_period_s`` (wall
         time) the state is sent again (a late-joining controller).
+
+Brakes: the plant holds (joints at rest, no integration; time and the
+published states go on) until a controller's first command arrives, so a
+simulator started before its controller does not fall under zero torque; on
+the wall clock the brakes come on again when no command has come for
+``command_timeout_s`` (a controller that died or restarts).  ``~/reset``
+puts the plant back at its initial state, t = 0, and runs it again (also
+after it stopped on a core error), brakes on until the next command.
+
+Several robots in one domain: run each robot's nodes in its own namespace
+(``__ns:=/robot1``) and, on the sim clock, remap ``/clock:=/robot1/clock``
+for every node of that robot (the simulator publishes on it, the others'
+``use_sim_time`` listens to it), so that the robots' clocks stay apart.
 """
 from __future__ import annotations
 
@@ -85,6 +98,7 @@ class SimulatorConfig:
     duration_ns: int
     marker_period_s: float
     resend_period_s: float
+    command_timeout_s: float
     clock_period_ns: int
 
 
@@ -110,7 +124,8 @@ def build_config(v) -> SimulatorConfig:
     cr = v["clock_rate_hz"]
     return SimulatorConfig(desc, plant, tuple(float(x) for x in P0), period_ns, v["clock"],
                            seconds_to_ns(v["duration_s"]), 1.0 / mr if mr > 0 else 0.0,
-                           float(v["resend_period_s"]), seconds_to_ns(1.0 / cr) if cr > 0 else 0)
+                           float(v["resend_period_s"]), float(v["command_timeout_s"]),
+                           seconds_to_ns(1.0 / cr) if cr > 0 else 0)
 
 
 class SimulatorNode(Node):
@@ -150,6 +165,9 @@ class SimulatorNode(Node):
                   "nodes that only need the time)", low=0.0, high=20000.0),
             Param("resend_period_s", 0.2, "sim clock: re-send the state after this wall time "
                   "without a command", low=0.001, high=60.0),
+            Param("command_timeout_s", 1.0, "wall clock: brakes on again after this wall time "
+                  "without a command (0 = never); they come off at the next command", low=0.0,
+                  high=3600.0),
             Param("autostart", True, "start at construction (false: call ~/start)"),
         ], build_config, self._apply)
         names = self.cfg.desc.joint_names
@@ -202,6 +220,8 @@ class SimulatorNode(Node):
         self.tick_lateness_s = []      # wall mode: how late each tick fired
         self._pub_wall = None
         self._got_command = False
+        self.braked = True             # no integration until a controller's first command
+        self._last_command_wall = None
         self._tau_values = None        # the applied command's values (None: no command yet)
         self._tick_due = False
         self._last_clock_ns = None
@@ -250,12 +270,12 @@ class SimulatorNode(Node):
         return response
 
     def _on_reset(self, request, response):
-        was = self.running
+        # also a plant that stopped (a core error, the end of duration_s) runs again
         self.stop()
         self._reset()
-        if was:
-            self.start()
-        response.success, response.message = True, "back at the initial state, t = 0"
+        self.start()
+        response.success, response.message = True, ("back at the initial state, t = 0, running "
+                                                     "(brakes on until the next command)")
         return response
 
     # -- time ---------------------------------------------------------------------------
@@ -274,6 +294,10 @@ class SimulatorNode(Node):
     def _step(self) -> bool:
         """Integrate one period with the held torque; False (and stop) on a core error."""
         dt = self.cfg.period_ns * 1e-9
+        if self.braked:                 # held at rest: time goes on, the joints do not move
+            self.k += 1
+            self.cycles += 1
+            return True
         # the state's time is k·dt, as in the core's closed loop (the disturbance reads it)
         st = PlantState(self.k * dt, self.state.q, self.state.dq)
         try:
@@ -297,6 +321,10 @@ class SimulatorNode(Node):
             return
         self.commands += 1
         self.tau = tau
+        self._last_command_wall = time.perf_counter()
+        if self.braked:
+            self.braked = False
+            self.get_logger().info(f"first command at t = {self.sim_time_s:.6f} s: brakes released")
         if self.cfg.clock == "wall":
             self._tau_values = tuple(msg.data)
             self.timing.command_received(self._tau_values, time.perf_counter())
@@ -343,6 +371,7 @@ class SimulatorNode(Node):
         # real time does not wait for a late computer: the robot moves on under the held
         # command for every period that has passed (each extra one a missed cycle)
         now = time.perf_counter()
+        self._brake_if_silent(now)
         period = self.cfg.period_ns * 1e-9
         n = max(1, int((now - self._t_start) / period) - self.k)
         for i in range(n):
@@ -354,6 +383,17 @@ class SimulatorNode(Node):
             if self.cfg.duration_ns and self.k * self.cfg.period_ns >= self.cfg.duration_ns:
                 break
         self._publish()
+
+    def _brake_if_silent(self, now: float) -> None:
+        """Wall clock: brakes on when the commands stopped (the last one held no longer)."""
+        to = self.cfg.command_timeout_s
+        if self.braked or not to or self._last_command_wall is None or now - self._last_command_wall < to:
+            return
+        self.braked = True
+        self.tau = np.zeros(3)
+        self.state = PlantState(self.state.t, self.state.q, np.zeros_like(self.state.dq))
+        self.get_logger().warning(f"no command for {to:g} s at t = {self.sim_time_s:.6f} s: brakes on "
+                                  "(they come off at the next command)")
 
     # -- output ---------------------------------------------------------------------------
     def _publish(self, resend: bool = False) -> None:
@@ -428,8 +468,10 @@ class SimulatorNode(Node):
         lat = np.asarray(self.latencies_s[-5000:])
         self.diag_pub.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
             self.get_fully_qualified_name(), level, self.last_error or
-            ("done" if self.done else ("running" if self.running else "stopped")),
-            clock=self.cfg.clock, sim_time_s=f"{self.sim_time_s:.6f}", cycles=self.cycles,
+            ("done" if self.done else ("stopped" if not self.running else
+                                       ("holding: brakes on until a command" if self.braked
+                                        else "running"))),
+            clock=self.cfg.clock, braked=self.braked, sim_time_s=f"{self.sim_time_s:.6f}", cycles=self.cycles,
             overrun_steps=self.overrun_steps,
             missed_cycles=self.missed, refused=self.refusals.total,
             latency_p50_ms=f"{np.percentile(lat, 50) * 1e3:.3f}" if lat.size else "",

@@ -47,7 +47,7 @@ from .. import diagnostics as dg
 from ..convert import parse_joint_trajectory
 from ..launching import run_node
 from ..params import Param, ParameterSet, robot_param
-from ..qos import control_qos, latched_qos
+from ..qos import control_qos, subscription_qos
 from ..validation import MessageError, Refusals, float_array
 
 
@@ -247,7 +247,8 @@ class StepperBridgeNode(LifecycleNode):
         ], build_config, self._apply)
         self.state_pub = self.create_lifecycle_publisher(JointState, "joint_states", control_qos())
         self.diag_pub = self.create_publisher(DiagnosticArray, dg.TOPIC, 10)
-        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, latched_qos())
+        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory,
+                                 subscription_qos())
         self.create_subscription(Float64MultiArray, "position_commands", self._on_target, control_qos())
         for name, fn in (("home", self._srv_home), ("estop", self._srv_estop), ("stop", self._srv_stop),
                          ("clear_fault", self._srv_clear)):

@@ -146,7 +146,8 @@ class TrajectoryGeneratorNode(Node):
             Param("frame_id", "base", "frame of the published trajectory"),
             Param("start_delay_s", 0.0, "start the path this long after ~/start (receivers hold "
                   "position until then)", low=0.0, high=3600.0),
-            Param("autostart", True, "publish the path when the node starts"),
+            Param("autostart", True, "publish the path as soon as a subscriber is matched (at once "
+                  "if one already is)"),
         ], build_config, self._apply)
         self.pub = self.create_publisher(MultiDOFJointTrajectory, "platform_trajectory", latched_qos())
         self.create_subscription(PointStamped, "platform_goal", self._on_goal, control_qos())
@@ -155,8 +156,19 @@ class TrajectoryGeneratorNode(Node):
         self._active = None       # (path, t0_ns absolute, duration_ns, next sample index)
         self.published = 0
         self._timer = None
+        self._await_timer = None
         if self.cfg.autostart:
+            self._start_when_heard()
+
+    def _start_when_heard(self) -> None:
+        # subscriptions are volatile (see qos.py): a path published before anyone listens is
+        # lost, so the automatic start waits for the first matched subscriber
+        if self.pub.get_subscription_count() > 0:
             self.start()
+        elif self._await_timer is None:
+            from rclpy.clock import Clock, ClockType
+            self._await_timer = self.create_timer(0.05, self._start_when_heard,
+                                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _apply(self, cfg: GeneratorConfig) -> None:
         self.cfg = cfg          # takes effect at the next ~/start
@@ -164,6 +176,9 @@ class TrajectoryGeneratorNode(Node):
     # -- publishing ---------------------------------------------------------------
     def start(self, path=None, duration_ns: int | None = None) -> None:
         """Start ``path`` (default: the configured one) now."""
+        if self._await_timer is not None:        # started by hand before anyone listened
+            self.destroy_timer(self._await_timer)
+            self._await_timer = None
         cfg = self.cfg
         now = self.get_clock().now().nanoseconds
         t0 = now + cfg.start_delay_ns if path is None else now
