@@ -89,4 +89,4 @@ def test_compare_controllers_writes_sixteen_cases(tmp_path):
     assert (out / "table.md").read_text().count("\n| ") >= 17
     for f in ("platform_errors.png", "joint_errors.png", "torques.png"):
         assert (out / f).stat().st_size > 10_000
-    assert "%" in p.stderr   # the progress bar
+    assert "\r" not in p.stderr   # progress is drawn on a terminal only, never into a log
