@@ -11,7 +11,7 @@ export RMW_IMPLEMENTATION ?= rmw_fastrtps_cpp
 export MPLBACKEND := Agg
 OUT ?= out
 
-.PHONY: demo test bench clean venv
+.PHONY: demo test bench docs clean venv
 venv: $(STAMP)
 
 $(STAMP): pyproject.toml
@@ -35,6 +35,11 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-71} $(PY) -m bench
+	$(PY) -m bench.render
+
+# The figures of docs/benchmarks.md from the last `make bench` (out/bench/results.json).
+docs: $(STAMP)
+	$(PY) -m bench.render
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

@@ -21,6 +21,8 @@ from delta_core.dynamics import inverse_dynamics, inverse_dynamics_point, matric
 from delta_core.kinematics import inverse_kinematics
 from delta_core.kinematics.newton import trajectory_ik
 
+from .results import Report
+
 
 def circle(desc, n, T=1.0):
     c = {"3rus": (0.0, 0.0, -0.7, 0.3, 1), "3pus": (0.0, 0.0, -0.5, 0.05, -1)}[desc.name]
@@ -87,8 +89,19 @@ def main() -> None:
     # same numbers either way: the literal loop is the reference of the batched route
     ref = literal_loop(d, tl, Pl, dPl, ddPl)
     fast = inverse_dynamics(d, Pl, dPl, ddPl, model=1).tau
+    rep = Report("core", "Numeric core: kinematics and inverse dynamics")
     for r in rows:
         print(f"{r[0]:5s}  {r[1]:42s} {r[2]:12,.0f} {r[3]}")
+        aim = (">=", 100_000) if "model 1" in r[1] else None
+        rep.add(f"{r[1]}, {r[0].upper()}", r[2], r[3], aim=aim)
+    rep.add("single-sample IK + model-1 inverse dynamics (compiled), 3RUS, median",
+            1e6 * statistics.median(lat), "µs", aim=("<=", 200),
+            baseline=f"{1e6 * statistics.median(lat_np):.0f} µs through the batched numpy route",
+            note=f"p90 {1e6 * np.percentile(lat, 90):.0f} µs")
+    rep.add("batched model-1 ID ÷ the thesis's literal loop, 3RUS", lit / bat, "×", aim=(">=", 50),
+            baseline=f"literal loop {1 / lit:,.0f} samples/s",
+            note=f"max |Δτ| {np.abs(ref - fast).max():.1e} N·m")
+    rep.save()
     print(f"3rus   single-sample IK + model-1 inverse dynamics, median latency: "
           f"{1e6 * statistics.median(lat):.1f} µs compiled (p90 {1e6 * np.percentile(lat, 90):.1f} µs), "
           f"{1e6 * statistics.median(lat_np):.1f} µs through the batched numpy route")

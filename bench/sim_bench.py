@@ -44,6 +44,8 @@ from delta_core.sim import Plant, simulate
 from delta_core.sim.baumgarte import BaumgartePlant
 from delta_core.sim.baumgarte import simulate as simulate_literal
 
+from .results import Report
+
 CONTROLLERS = ("pd", "pid", "smc", "rbf-smc")
 RTOL_LADDER = (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
 AIM_RTF, AIM_RATIO = 10.0, 10.0
@@ -353,6 +355,14 @@ def main(argv=None) -> dict:
     results["batched"] = dict(K=args.batch, aggregate_rtf_wall=bw, aggregate_rtf_cpu=bc)
     say(f"  aggregate RTF {bw:.2f} wall / {bc:.2f} CPU (robot-seconds per second)")
 
+    rep = Report("sim", "Closed loop (3RUS model 1, exact plant, 1 kHz, text gains)")
+    for name, row in results["controllers"].items():
+        rep.add(f"real-time factor by CPU time, {name}", row["Plant"]["rtf_cpu"], "×", aim=(">=", AIM_RTF),
+                baseline=f"literal Baumgarte DAE {row['literal']['rtf_cpu']:.4f}×")
+        rep.add(f"… ratio to the literal DAE at the same accuracy, {name}", row["Plant"]["ratio_cpu"], "×",
+                aim=(">=", AIM_RATIO))
+    rep.add(f"{args.batch} robots in lock-step (PD), robot-seconds per CPU-second", bc, "robot-s/s")
+    rep.save()
     rtfs = [v["Plant"]["rtf_cpu"] for v in results["controllers"].values()]
     ratios = [v["Plant"]["ratio_cpu"] for v in results["controllers"].values()]
     say(f"summary (CPU time): Plant RTF {min(rtfs):.2f}–{max(rtfs):.2f} (aim ≥ {AIM_RTF:g}: "
