@@ -37,8 +37,10 @@ bench: $(STAMP)
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-71} $(PY) -m bench
 	$(PY) -m bench.render
 
-# The figures of docs/benchmarks.md from the last `make bench` (out/bench/results.json).
+# Generated documentation: the pipeline picture, and the tables of
+# docs/benchmarks.md from the last `make bench` (out/bench/results.json).
 docs: $(STAMP)
+	$(PY) docs/figures/pipeline.py
 	$(PY) -m bench.render
 
 clean:
