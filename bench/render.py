@@ -71,12 +71,14 @@ def main(argv=None) -> int:
     ap.add_argument("--results", type=Path, default=None, help="results.json (default $BENCH_OUT/results.json)")
     ap.add_argument("--doc", type=Path, default=Path("docs/benchmarks.md"))
     args = ap.parse_args(argv)
+    keep = args.doc.parent / "bench" / "results.json"
     src = args.results or out_dir() / "results.json"
+    if args.results is None and not src.exists() and keep.exists():
+        src = keep                  # a fresh clone: re-render from the committed copy
     if not src.exists():
         print(f"render: {src} does not exist: run `make bench` first", file=sys.stderr)
         return 2
     data = json.loads(src.read_text())
-    keep = args.doc.parent / "bench" / "results.json"
     keep.parent.mkdir(parents=True, exist_ok=True)
     if keep.resolve() != src.resolve():
         shutil.copyfile(src, keep)
