@@ -62,3 +62,16 @@ def lease_domain(seed: str = "", lock_dir: str | Path | None = None) -> DomainLe
             continue
         return DomainLease(d, fd, path)
     raise RuntimeError(f"all {len(doms)} ROS domain ids are leased by other processes")
+
+
+def ensure_domain(seed: str = "") -> DomainLease | None:
+    """Lease a free domain into ``ROS_DOMAIN_ID`` unless it is set already (a script's first line).
+
+    Keep the returned lease alive as long as the domain is in use (None when the
+    variable was set: the caller chose the domain).
+    """
+    if os.environ.get("ROS_DOMAIN_ID", "").strip():
+        return None
+    lease = lease_domain(seed or "script")
+    os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
+    return lease

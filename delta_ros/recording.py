@@ -7,6 +7,12 @@ thread with ``mcap``'s writer under the ``ros2`` profile; each schema is the
 it.  Definitions come from the installed ``.msg`` files (a sourced system
 ROS or the PyPI wheels' ``share/``), else from the Python type's field
 introspection.
+
+Each channel carries ``offered_qos_profiles`` in its metadata, as rosbag2
+writes it (a YAML list of the QoS profiles the topic's publishers offered,
+policies as strings), so ``ros2 bag play`` offers the same QoS again (the
+latched trajectories transient local, the rest volatile).  The channel is
+registered at its topic's first message, when its publishers are known.
 """
 from __future__ import annotations
 
@@ -115,10 +121,39 @@ def message_definition(msg_type) -> str:
     return "\n".join(parts) + "\n"
 
 
-class McapRecorder:
-    """Subscribes ``topics`` ({topic: (msg_type, qos)}) on ``node`` and writes them to ``path``."""
+_INFINITE_NS = 9_223_372_036_854_775_807
 
-    def __init__(self, node, path, topics: dict):
+
+def _duration(d) -> dict:
+    ns = int(getattr(d, "nanoseconds", 0))
+    ns = _INFINITE_NS if ns <= 0 or ns >= _INFINITE_NS else ns
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def qos_yaml(profiles) -> str:
+    """rosbag2's ``offered_qos_profiles`` text for rclpy QoSProfiles (policies as strings)."""
+    import yaml
+
+    def name(policy) -> str:
+        return policy.name.lower()
+    return yaml.safe_dump([{
+        "history": name(q.history), "depth": int(q.depth), "reliability": name(q.reliability),
+        "durability": name(q.durability), "deadline": _duration(q.deadline),
+        "lifespan": _duration(q.lifespan), "liveliness": name(q.liveliness),
+        "liveliness_lease_duration": _duration(q.liveliness_lease_duration),
+        "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions),
+    } for q in profiles], sort_keys=False)
+
+
+class McapRecorder:
+    """Subscribes ``topics`` ({topic: (msg_type, qos)}) on ``node`` and writes them to ``path``.
+
+    ``offered`` ({topic: QoSProfile}): the QoS written for a topic whose
+    publishers the graph no longer shows at its first message (default: its
+    subscription QoS).
+    """
+
+    def __init__(self, node, path, topics: dict, offered: dict | None = None):
         from mcap.writer import CompressionType, Writer
 
         self.path = Path(path)
@@ -126,13 +161,14 @@ class McapRecorder:
         self._file = open(self.path, "wb")
         self._writer = Writer(self._file, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library="delta_ros")
+        self._node = node
+        self._schemas = {}
         self._channels = {}
+        self._offered = {t: (offered or {}).get(t, qos) for t, (_, qos) in topics.items()}
         self.counts = {}
         for topic, (msg_type, qos) in topics.items():
-            schema = self._writer.register_schema(name=type_name(msg_type), encoding="ros2msg",
-                                                  data=message_definition(msg_type).encode())
-            self._channels[topic] = self._writer.register_channel(topic=topic, message_encoding="cdr",
-                                                                  schema_id=schema)
+            self._schemas[topic] = self._writer.register_schema(
+                name=type_name(msg_type), encoding="ros2msg", data=message_definition(msg_type).encode())
             self.counts[topic] = 0
             from .qos import hot_sub_events
             node.create_subscription(msg_type, topic, self._callback(topic), qos, raw=True,
@@ -143,11 +179,14 @@ class McapRecorder:
         self._closed = False
 
     def _callback(self, topic):
-        channel = self._channels[topic]
-
         def cb(data: bytes) -> None:
+            if self.counts[topic] == 0:
+                # the publishers' offered QoS, as the graph shows them now (executor thread)
+                infos = self._node.get_publishers_info_by_topic(topic)
+                profiles = [i.qos_profile for i in infos] or [self._offered[topic]]
+                self._queue.put((topic, None, qos_yaml(profiles)))
             self.counts[topic] += 1
-            self._queue.put((channel, time.time_ns(), data))
+            self._queue.put((topic, time.time_ns(), data))
         return cb
 
     def _drain(self) -> None:
@@ -156,9 +195,14 @@ class McapRecorder:
             item = self._queue.get()
             if item is None:
                 return
-            channel, t, data = item
-            self._writer.add_message(channel_id=channel, log_time=t, publish_time=t, data=data,
-                                     sequence=seq)
+            topic, t, data = item
+            if t is None:                       # the topic's first message comes next
+                self._channels[topic] = self._writer.register_channel(
+                    topic=topic, message_encoding="cdr", schema_id=self._schemas[topic],
+                    metadata={"offered_qos_profiles": data})
+                continue
+            self._writer.add_message(channel_id=self._channels[topic], log_time=t, publish_time=t,
+                                     data=data, sequence=seq)
             seq += 1
 
     def close(self) -> None:

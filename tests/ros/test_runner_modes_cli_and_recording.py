@@ -69,16 +69,32 @@ def test_the_json_summary_is_one_line_with_the_contract_keys(tmp_path):
     assert s["steps_commanded"] is None                        # no board in sim mode
     # the recording: every topic decodes with an independent reader of our schemas
     from mcap_ros2.reader import read_ros2_messages
-    counts, types = {}, {}
+    counts, types, stamps = {}, {}, {}
     for m in read_ros2_messages(str(out)):
         counts[m.channel.topic] = counts.get(m.channel.topic, 0) + 1
         types[m.channel.topic] = m.schema.name
-    assert counts["/joint_states"] == counts["/platform_pose"] == 301
+        if m.channel.topic in ("/joint_states", "/platform_pose"):
+            st = m.ros_msg.header.stamp
+            stamps.setdefault(m.channel.topic, set()).add((st.sec, st.nanosec))
+    # (a state nobody answered within resend_period_s is sent again with its stamp)
+    assert len(stamps["/joint_states"]) == len(stamps["/platform_pose"]) == 301
     assert counts["/clock"] == 31                             # /clock at 100 Hz of sim time
     assert counts["/effort_commands"] >= 300 and counts["/platform_trajectory"] == 1
     assert types["/joint_states"] == "sensor_msgs/msg/JointState"
     assert types["/platform_trajectory"] == "trajectory_msgs/msg/MultiDOFJointTrajectory"
     assert counts["/robot_markers"] >= 1
+    # each channel carries the publishers' QoS as rosbag2 writes it, for `ros2 bag play`
+    import yaml
+    from mcap.reader import make_reader
+    with open(out, "rb") as f:
+        channels = {c.topic: c for c in make_reader(f).get_summary().channels.values()}
+    qos = {t: yaml.safe_load(c.metadata["offered_qos_profiles"]) for t, c in channels.items()}
+    for topic in ("/platform_trajectory", "/joint_trajectory"):
+        assert [(q["durability"], q["reliability"], q["history"], q["depth"]) for q in qos[topic]] == \
+            [("transient_local", "reliable", "keep_last", 1)]
+    for topic in ("/joint_states", "/effort_commands", "/platform_pose", "/clock"):
+        assert {(q["durability"], q["reliability"]) for q in qos[topic]} == {("volatile", "reliable")}
+    assert qos["/joint_states"][0]["deadline"] == {"sec": 9223372036, "nsec": 854775807}
 
 
 @pytest.mark.parametrize("args, fragment", [
@@ -110,6 +126,8 @@ def test_a_node_runs_alone_with_ros_arguments(spinner, ros_context):
         out = drv.listen(JointTrajectory, "ik_out", latched=True)
         pub = drv.publisher(MultiDOFJointTrajectory, "platform_trajectory", latched=True)
         t, P, dP, ddP = sample_circle((0, 0, -0.5), 0.05, 1.0, 0.2, 100)
+        # the node's subscription is volatile: what is sent before it matched is not delivered
+        spinner.until(lambda: pub.get_subscription_count() >= 1, 30.0, "the child's subscription")
         pub.publish(platform_trajectory_msg(0, t, P, dP, ddP))
         spinner.until(lambda: out, 30.0, "the joint trajectory from the child process")
         assert list(out[0].joint_names) == ["d1", "d2", "d3"] and len(out[0].points) == 21
