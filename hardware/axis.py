@@ -34,7 +34,7 @@ class AxisConfig:
     gear_ratio: float = 10.0          # motor turns per output turn (rotary)
     lead_m: float = 0.005             # output travel per motor turn (linear)
     dir_sign: int = 1
-    min_steps: int = -(2 ** 31)
+    min_steps: int = -(2 ** 31 - 1)     # int32 on the board, symmetric (protocol v2)
     max_steps: int = 2 ** 31 - 1
     max_step_rate_hz: float = 200_000.0
     max_accel_steps_s2: float = 2.0e7

@@ -30,13 +30,14 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
 from . import protocol as P
 from .axis import BoardConfig
-from .errors import BoardFaultError, HardwareError, LinkError, LinkLostError, ProtocolError
+from .errors import (BoardFaultError, ConfigError, HardwareError, JointLimitError, LinkError, LinkLostError,
+                     ProtocolError)
 from .framing import MAX_PAYLOAD
 from .joint_trajectory import JointTrajectory
 from .link import ClockSync, Link, check_reply
@@ -52,6 +53,9 @@ class Identity:
     clock_hz: int
     queue_capacity: int
     frac_bits: int
+    max_rate_axis: int
+    max_rate_total: int
+    window: int
     firmware: str
 
 
@@ -377,6 +381,11 @@ class Board:
             raise ProtocolError(f"board speaks protocol {ident.version} (frac_bits {ident.frac_bits}, "
                                 f"{ident.axes} axes); this host speaks {P.PROTOCOL_VERSION} "
                                 f"({P.FRAC_BITS}, {P.N_AXES})")
+        if ident.window < 2 or ident.queue_capacity < 3 or ident.max_rate_axis < 1 or ident.max_rate_total < 1:
+            self.link.close()
+            raise ProtocolError(f"'{self.port}' reports unusable limits: window {ident.window}, queue "
+                                f"{ident.queue_capacity}, max rates {ident.max_rate_axis}/{ident.max_rate_total}")
+        self.link.window = min(self.link.window, ident.window)   # the board keeps that many replies
         self.identity = ident
         self.clock = ClockSync(ident.clock_hz)
         for _ in range(3):
@@ -400,14 +409,36 @@ class Board:
     def __exit__(self, *exc):
         self.close()
 
+    @property
+    def board_config(self) -> BoardConfig:
+        """The configuration as the board runs it: step rates capped at the board's ``max_rate_axis``."""
+        if self.identity is None:
+            return self.config
+        cap = float(self.identity.max_rate_axis)
+        axes = tuple(a if a.max_step_rate_hz <= cap else replace(a, max_step_rate_hz=cap)
+                     for a in self.config.axes)
+        return replace(self.config, axes=axes)
+
+    def _axis_fields(self, k, a) -> dict:
+        return dict(axis=k, kind=a.kind_code, steps_per_rev=a.steps_per_rev,
+                    transmission_micro=int(round(a.transmission * 1e6)), dir=a.dir_sign,
+                    min_steps=a.min_steps, max_steps=a.max_steps,
+                    max_rate_hz=int(math.floor(a.max_step_rate_hz)),
+                    max_accel=int(math.floor(a.max_accel_steps_s2)))
+
     def configure(self) -> None:
-        """Send the axis configuration and the watchdog timeout."""
-        for k, a in enumerate(self.config.axes):
-            micro = int(round(a.transmission * 1e6))
-            self._req("configure_axis", axis=k, kind=a.kind_code, steps_per_rev=a.steps_per_rev,
-                      transmission_micro=micro, dir=a.dir_sign, min_steps=a.min_steps, max_steps=a.max_steps,
-                      max_rate_hz=int(math.floor(a.max_step_rate_hz)),
-                      max_accel=int(math.floor(a.max_accel_steps_s2)))
+        """Send the axis configuration and the watchdog timeout (checked against the board's rules first)."""
+        if self.identity is None:
+            raise LinkError("board is not open: call open() first")
+        cfg = self.board_config
+        fields = [self._axis_fields(k, a) for k, a in enumerate(cfg.axes)]
+        for f in fields:                    # the board's range rules, so that the refusal names the field
+            bad = P.configure_axis_refusal(f, self.identity.max_rate_axis)
+            if bad is not None:
+                raise ConfigError(f"axis {f['axis'] + 1} {_AXIS_FIELDS[bad[1]]}",
+                                  _axis_refusal_reason(bad[1], f, self.identity))
+        for f in fields:
+            self._req("configure_axis", **f)
         self._req("configure_board", watchdog_ms=int(round(self.config.watchdog_s * 1000)))
         self.state = "inactive"
 
@@ -471,6 +502,15 @@ class Board:
                 from delta_core.kinematics import inverse_kinematics
                 q = inverse_kinematics(self.robot, np.asarray(self.robot.home, float)).q
             steps = np.floor(self.config.to_steps(q) + 0.5).astype(np.int64)
+        steps = [int(v) for v in steps]
+        if len(steps) != P.N_AXES:
+            raise ConfigError("home", f"needs {P.N_AXES} positions, got {len(steps)}")
+        for k, (s, a) in enumerate(zip(steps, self.config.axes)):
+            lo, hi = max(a.min_steps, -P.POS_MAX), min(a.max_steps, P.POS_MAX)
+            if not lo <= s <= hi:       # a declared position outside the limits would disable them
+                lim = lo if s < lo else hi
+                raise JointLimitError("home position outside the axis limits", joint=k,
+                                      value=s / a.steps_per_unit, limit=lim / a.steps_per_unit, unit=a.unit)
         for k, s in enumerate(steps):
             self._req("set_position", axis=k, position=int(s))
         return self.status()
@@ -518,8 +558,9 @@ class Board:
     def plan(self, traj: JointTrajectory, start_positions=None, time_scale: bool = False) -> Plan:
         """Check and encode a trajectory without sending it (raises the refusals)."""
         clock_hz = self.identity.clock_hz if self.identity else 10_000_000
-        return plan(traj, self.config, clock_hz=clock_hz, start_positions=start_positions,
-                    robot=self.robot, time_scale=time_scale)
+        total = self.identity.max_rate_total if self.identity else None
+        return plan(traj, self.board_config, clock_hz=clock_hz, start_positions=start_positions,
+                    robot=self.robot, time_scale=time_scale, max_rate_total=total)
 
     def stream(self, traj: JointTrajectory, *, time_scale: bool = False) -> StreamJob:
         """Plan ``traj`` from the board's current position and start streaming it (non-blocking)."""
@@ -534,7 +575,7 @@ class Board:
             raise HardwareError("drivers are not enabled: call activate() first")
         pl = self.plan(traj, start_positions=st.positions_steps, time_scale=time_scale)
         start = self.clock.board_tick(time.monotonic()) + int(self.start_delay_s * self.identity.clock_hz)
-        self._req("move_start", clock=start)
+        self._req("move_start", clock=start % P.CLOCK_MOD)     # the board unwraps it near its now
         job = StreamJob(self, pl, start, self.horizon_s, self.urgent_s)
         self._job = job
         self.link.add_poller(job.poll)
@@ -583,9 +624,8 @@ class Board:
     def _on_reply(self, now: float, msg) -> None:
         if msg.name in ("ack", "status"):
             f = msg.fields
-            if self.clock is not None:
-                self.clock.add(now, f["clock"])
-            self._ack = dict(t=now, fault=f["fault"], flags=f["flags"],
+            tick = self.clock.add(now, f["clock"]) if self.clock is not None else f["clock"]
+            self._ack = dict(t=now, tick=tick, fault=f["fault"], flags=f["flags"],
                              done=(f["done1"], f["done2"], f["done3"]))
 
     def _heartbeat(self, now: float) -> None:
@@ -615,3 +655,23 @@ class Board:
             board_tx_resent=f["tx_resent"], watchdog_ms=f["watchdog_ms"])
         self._last_status = st
         return st
+
+
+_AXIS_FIELDS = ("axis", "kind", "steps_per_rev", "transmission", "dir_sign", "min_steps", "max_steps",
+                "max_step_rate_hz", "max_accel_steps_s2")
+
+
+def _axis_refusal_reason(i: int, f: dict, ident: Identity) -> str:
+    """Why the board would refuse field ``i`` of a configure_axis (PROTOCOL.md §5a)."""
+    if i == 7:
+        return f"{f['max_rate_hz']} steps/s is outside [1, {ident.max_rate_axis}] (the board's max_rate_axis)"
+    if i == 8:
+        stop = f["max_rate_hz"] / max(f["max_accel"], 1)
+        return (f"{f['max_accel']} steps/s² cannot stop the axis from {f['max_rate_hz']} steps/s within "
+                f"{P.STOP_TIME_MAX_S} s (it would take {stop:.3g} s); raise it to at least "
+                f"{math.ceil(f['max_rate_hz'] / P.STOP_TIME_MAX_S)}")
+    if i in (5, 6):
+        return (f"step limits {f['min_steps']}..{f['max_steps']} must be ordered and within "
+                f"±{P.POS_MAX} (int32 on the board)")
+    names = {2: f"must be in [1, {P.MAX_STEPS_PER_REV}]", 3: f"must give 1..{P.U32_MAX} micro-units"}
+    return names.get(i, "out of the board's range")

@@ -190,9 +190,12 @@ def cmd_info(args):
         i = b.identity
         data = dict(port=args.port, protocol_version=i.version, axes=i.axes, capabilities=i.capabilities,
                     clock_hz=i.clock_hz, queue_capacity=i.queue_capacity, frac_bits=i.frac_bits,
+                    max_rate_axis=i.max_rate_axis, max_rate_total=i.max_rate_total, window=i.window,
                     firmware=i.firmware)
         _out(args, data, f"{i.firmware} on {args.port}: protocol {i.version}, {i.axes} axes, "
-                         f"clock {i.clock_hz} Hz, queue {i.queue_capacity} segments/axis")
+                         f"clock {i.clock_hz} Hz, queue {i.queue_capacity} segments/axis, "
+                         f"max {i.max_rate_axis} steps/s per axis and {i.max_rate_total} in total, "
+                         f"window {i.window} frames")
     finally:
         b.close()
     return 0

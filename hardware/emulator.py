@@ -37,7 +37,7 @@ from .errors import ConfigError, ProtocolError
 from .framing import FrameDecoder, encode_frame
 from .protocol import ErrorCode, Fault, Flag
 
-FIRMWARE = "delta-hw-emulator 1"
+FIRMWARE = "delta-hw-emulator 2"
 
 
 # ------------------------------------------------------------------ board logic
@@ -57,8 +57,8 @@ class _Axis:
     steps_per_rev: int = 5000
     transmission_micro: int = 10_000_000
     dir_sign: int = 1
-    min_steps: int = -(2 ** 31)
-    max_steps: int = 2 ** 31 - 1
+    min_steps: int = -P.POS_MAX
+    max_steps: int = P.POS_MAX
     max_rate_hz: int = 200_000
     max_accel: int = 20_000_000
     min_spacing: int = 1
@@ -89,12 +89,22 @@ class _Axis:
 
 
 class BoardCore:
-    """The Main board's logic, driven by explicit ticks (no I/O, no wall time)."""
+    """The Main board's logic, driven by explicit ticks (no I/O, no wall time).
+
+    Ticks inside are unwrapped (64-bit); every ``clock`` on the wire is the
+    tick mod 2^32 and ``move_start``'s clock is unwrapped to the tick nearest
+    to now (protocol v2).
+    """
 
     def __init__(self, clock_hz: int = 10_000_000, queue_capacity: int = 128,
-                 initial_positions=(0, 0, 0)):
+                 initial_positions=(0, 0, 0), *, max_rate_axis: int = 500_000,
+                 max_rate_total: int = 1_500_000, window: int = 8):
         self.clock_hz = int(clock_hz)
         self.capacity = int(queue_capacity)
+        self.max_rate_axis = int(max_rate_axis)
+        self.max_rate_total = int(max_rate_total)
+        self.window = int(window)
+        self.estop_input = False
         self.axes = [_Axis() for _ in range(P.N_AXES)]
         for a, p in zip(self.axes, initial_positions):
             a.position = a.planned = int(p)
@@ -124,10 +134,18 @@ class BoardCore:
             f |= Flag.POSITION_READ
         if all(a.configured for a in self.axes):
             f |= Flag.CONFIGURED
+        if self.estop_input:
+            f |= Flag.ESTOP_INPUT
         return f
 
+    def set_estop_input(self, asserted: bool, now: int) -> None:
+        """The emergency-stop input pin: asserting it stops pulsing at once and latches ESTOP."""
+        self.estop_input = bool(asserted)
+        if asserted:
+            self.raise_fault(Fault.ESTOP, -1, now)
+
     def ack(self, now: int) -> tuple:
-        return ("ack", dict(next=0, clock=now, fault=int(self.fault), flags=self.flags(),
+        return ("ack", dict(next=0, clock=now % P.CLOCK_MOD, fault=int(self.fault), flags=self.flags(),
                             done1=self.axes[0].done, done2=self.axes[1].done, done3=self.axes[2].done))
 
     # ------------------------------------------------------------ faults and stopping
@@ -220,23 +238,21 @@ class BoardCore:
         caps = P.Capability.STEP_LOG | P.Capability.FAULT_INJECTION
         return ("identity", dict(version=P.PROTOCOL_VERSION, axes=P.N_AXES, capabilities=int(caps),
                                  clock_hz=self.clock_hz, queue_capacity=self.capacity,
-                                 frac_bits=P.FRAC_BITS, firmware=FIRMWARE))
+                                 frac_bits=P.FRAC_BITS, max_rate_axis=self.max_rate_axis,
+                                 max_rate_total=self.max_rate_total, window=self.window,
+                                 firmware=FIRMWARE))
 
     def _cmd_heartbeat(self, msg, now):
         return self.ack(now)
 
     def _cmd_configure_axis(self, msg, now):
         f = msg.fields
+        bad = P.configure_axis_refusal(f, self.max_rate_axis)
+        if bad is not None:
+            return _error(ErrorCode.BAD_ARGUMENT, *bad)
         k = f["axis"]
-        if k >= P.N_AXES:
-            return _error(ErrorCode.BAD_ARGUMENT, k, 0)
         if self.moving:
             return _error(ErrorCode.BUSY, k, 0)
-        ok = (f["kind"] in (P.KIND_ROTARY, P.KIND_LINEAR) and f["steps_per_rev"] > 0
-              and f["transmission_micro"] > 0 and f["dir"] in (1, -1) and f["min_steps"] < f["max_steps"]
-              and f["max_rate_hz"] > 0 and f["max_accel"] > 0)
-        if not ok:
-            return _error(ErrorCode.BAD_ARGUMENT, k, 1)
         a = self.axes[k]
         a.kind, a.steps_per_rev, a.transmission_micro = f["kind"], f["steps_per_rev"], f["transmission_micro"]
         a.dir_sign, a.min_steps, a.max_steps = f["dir"], f["min_steps"], f["max_steps"]
@@ -247,8 +263,8 @@ class BoardCore:
 
     def _cmd_configure_board(self, msg, now):
         ms = msg.fields["watchdog_ms"]
-        if not 10 <= ms <= 10_000:
-            return _error(ErrorCode.BAD_ARGUMENT, -1, ms)
+        if not P.WATCHDOG_MS[0] <= ms <= P.WATCHDOG_MS[1]:
+            return _error(ErrorCode.BAD_ARGUMENT, -1, 0)
         self.watchdog_ticks = ms * self.clock_hz // 1000
         return self.ack(now)
 
@@ -256,6 +272,8 @@ class BoardCore:
         return [k for k in range(P.N_AXES) if mask >> k & 1]
 
     def _cmd_enable(self, msg, now):
+        if msg.fields["axes"] >> P.N_AXES:
+            return _error(ErrorCode.BAD_ARGUMENT, -1, 0)
         ks = self._mask(msg.fields["axes"])
         for k in ks:
             if not self.axes[k].configured:
@@ -265,6 +283,8 @@ class BoardCore:
         return self.ack(now)
 
     def _cmd_disable(self, msg, now):
+        if msg.fields["axes"] >> P.N_AXES:
+            return _error(ErrorCode.BAD_ARGUMENT, -1, 0)
         if self.moving:
             return _error(ErrorCode.BUSY, -1, 0)
         for k in self._mask(msg.fields["axes"]):
@@ -272,16 +292,20 @@ class BoardCore:
         return self.ack(now)
 
     def _cmd_set_position(self, msg, now):
-        k = msg.fields["axis"]
+        k, pos = msg.fields["axis"], msg.fields["position"]
         if k >= P.N_AXES:
-            return _error(ErrorCode.BAD_ARGUMENT, k, 0)
+            return _error(ErrorCode.BAD_ARGUMENT, -1, 0)
+        a = self.axes[k]
+        if not -P.POS_MAX <= pos <= P.POS_MAX or (a.configured and not a.min_steps <= pos <= a.max_steps):
+            return _error(ErrorCode.BAD_ARGUMENT, k, 1)
         if self.moving:
             return _error(ErrorCode.BUSY, k, 0)
-        a = self.axes[k]
-        a.position = a.planned = msg.fields["position"]
+        a.position = a.planned = pos
         return self.ack(now)
 
     def _cmd_move_start(self, msg, now):
+        if msg.fields["clock"] >= P.CLOCK_MOD:
+            return _error(ErrorCode.BAD_ARGUMENT, -1, 0)
         if self.fault != Fault.NONE:
             return _error(ErrorCode.FAULT_LATCHED, self.fault_axis, int(self.fault))
         if self.moving:
@@ -291,8 +315,9 @@ class BoardCore:
                 return _error(ErrorCode.NOT_CONFIGURED, k, 0)
             if not a.enabled:
                 return _error(ErrorCode.NOT_ENABLED, k, 0)
+        anchor = P.unwrap_clock(msg.fields["clock"], now)
         for a in self.axes:
-            a.armed, a.last_tick, a.tail_tick, a.tail_is_step = True, msg.fields["clock"], msg.fields["clock"], False
+            a.armed, a.last_tick, a.tail_tick, a.tail_is_step = True, anchor, anchor, False
             a.stopping = False
         self.position_read = False
         return self.ack(now)
@@ -301,10 +326,10 @@ class BoardCore:
         if self.fault != Fault.NONE:
             return _error(ErrorCode.FAULT_LATCHED, self.fault_axis, int(self.fault))
         per_axis = [0] * P.N_AXES
-        for it in msg.items:
+        for i, it in enumerate(msg.items):
             k, _, _ = P.split_head(it[0])
             if k >= P.N_AXES or it[0] >> 4:
-                return _error(ErrorCode.BAD_ARGUMENT, k, it[0])
+                return _error(ErrorCode.BAD_ARGUMENT, -1, i)
             per_axis[k] += 1
         for k, n in enumerate(per_axis):
             a = self.axes[k]
@@ -351,7 +376,7 @@ class BoardCore:
             self.position_read = True
         a = self.axes
         return ("status", dict(
-            clock=now, flags=self.flags(), fault=int(self.fault), fault_axis=self.fault_axis,
+            clock=now % P.CLOCK_MOD, flags=self.flags(), fault=int(self.fault), fault_axis=self.fault_axis,
             enabled=sum(1 << k for k in range(P.N_AXES) if a[k].enabled),
             pos1=a[0].position, pos2=a[1].position, pos3=a[2].position,
             depth1=len(a[0].queue) + (a[0].cur is not None), depth2=len(a[1].queue) + (a[1].cur is not None),
@@ -373,6 +398,8 @@ class BoardCore:
     def _cmd_clear_fault(self, msg, now):
         if self.moving:
             return _error(ErrorCode.BUSY, -1, 0)
+        if self.estop_input:                # the pin still asserted: the stop cannot be cleared
+            return _error(ErrorCode.FAULT_LATCHED, -1, int(Fault.ESTOP))
         if self.fault != Fault.NONE and not self.position_read:
             return _error(ErrorCode.POSITION_NOT_READ, self.fault_axis, int(self.fault))
         self.fault, self.fault_axis, self.fault_tick = Fault.NONE, -1, None
@@ -473,7 +500,9 @@ class Emulator:
     def __init__(self, *, clock_hz: int = 10_000_000, queue_capacity: int = 128, baud: float = 115200,
                  byte_error_rate: float = 0.0, drop_rate: float = 0.0, reply_latency_s: float = 0.0,
                  clock_ppm: float = 0.0, seed: int = 0, initial_positions=(0, 0, 0), robot=None,
-                 drop_steps_over_torque: bool = False, loop_period_s: float = 0.002, verbose: bool = False):
+                 drop_steps_over_torque: bool = False, loop_period_s: float = 0.002, verbose: bool = False,
+                 initial_clock: int = 0, max_rate_axis: int = 500_000, max_rate_total: int = 1_500_000,
+                 window: int = 8):
         for name, v in (("byte_error_rate", byte_error_rate), ("drop_rate", drop_rate)):
             if not (isinstance(v, (int, float)) and 0.0 <= v < 1.0):
                 raise ConfigError(name, f"must be a probability in [0, 1), got {v!r}")
@@ -481,9 +510,16 @@ class Emulator:
             raise ConfigError("clock_hz", f"must be an integer >= 1 MHz, got {clock_hz!r}")
         if drop_steps_over_torque and robot is None:
             raise ConfigError("drop_steps_over_torque", "needs robot= (a robot description) for the torques")
+        if not (isinstance(initial_clock, int) and initial_clock >= 0):
+            raise ConfigError("initial_clock", f"must be a tick count >= 0, got {initial_clock!r}")
+        if not (isinstance(window, int) and 2 <= window <= 64):
+            raise ConfigError("window", f"must be an integer in [2, 64], got {window!r}")
         self.clock_hz = clock_hz
         self.baud = float(baud)
-        self.core = BoardCore(clock_hz, queue_capacity, initial_positions)
+        #: ticks at start (e.g. 2**32 - 2 * clock_hz to cross the 32-bit wrap 2 s in)
+        self.initial_clock = initial_clock
+        self.core = BoardCore(clock_hz, queue_capacity, initial_positions, max_rate_axis=max_rate_axis,
+                              max_rate_total=max_rate_total, window=window)
         if verbose:
             self.core.on_fault = self._print_fault
         self.rx = _Wire(baud, 2 * seed)          # host -> board
@@ -570,6 +606,11 @@ class Emulator:
                     w.drop_rate = float(drop_rate)
             if reply_latency_s is not None:
                 self.tx.latency = float(reply_latency_s)
+
+    def set_estop_input(self, asserted: bool = True) -> None:
+        """Assert (or release) the emergency-stop input pin."""
+        with self.lock:
+            self.core.set_estop_input(asserted, self.now_tick())
 
     def stall_axis(self, axis: int, stalled: bool = True) -> None:
         """From now on the motor of ``axis`` does not follow its pulses (or follows again)."""
@@ -710,7 +751,7 @@ class Emulator:
                 pass                    # host not reading: a UART would overrun too
 
     def _tick_at(self, t: float) -> int:
-        return int((t - self._t0) * self.clock_hz * self.clock_scale)
+        return self.initial_clock + int((t - self._t0) * self.clock_hz * self.clock_scale)
 
     def _frame(self, fr, tick, now) -> None:
         """Sequence handling: in order -> execute; ahead -> hold and NAK the gap; behind -> resend the reply."""
@@ -728,7 +769,7 @@ class Emulator:
         elif diff < 128:                    # a frame is missing before this one: hold it
             if fr.seq in self.held:
                 self.rx_duplicates += 1
-            elif diff < 64:
+            elif diff < self.core.window:    # v2: up to window-1 frames ahead are held
                 self.held[fr.seq] = fr
             tid, payload = P.encode("nak", expected=self.expected_seq)
             self.tx.push(encode_frame(fr.seq, tid, payload), now)

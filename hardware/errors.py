@@ -94,6 +94,10 @@ class LinkError(HardwareError, OSError):
     """The serial link failed (cannot open, lost, timed out)."""
 
 
+class PortBusyError(LinkError):
+    """The serial port is held by another host (it is opened exclusively)."""
+
+
 class LinkLostError(LinkError):
     """No valid frame from the board within the link timeout."""
 

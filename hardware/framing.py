@@ -1,6 +1,6 @@
 """Frames on the wire: ``7E | LEN | SEQ | TYPE | payload | CRC16 (big-endian)``.
 
-``LEN`` counts SEQ + TYPE + payload (2..255 bytes); the CRC-16/CCITT-FALSE
+``LEN`` counts SEQ + TYPE + payload (2..162 bytes, protocol v2); the CRC-16/CCITT-FALSE
 covers LEN, SEQ, TYPE and payload.  There is no byte stuffing: after a bad
 frame the decoder drops the start byte and hunts for the next ``7E``, so a
 corrupted byte costs at most the frame it hits.  Every byte that is not part
@@ -15,7 +15,7 @@ from .errors import ProtocolError
 
 SYNC = 0x7E
 MIN_BODY = 2          # SEQ + TYPE
-MAX_BODY = 255
+MAX_BODY = 162       # v2: payload <= 160 bytes (fits an 8-bit MCU's receive buffer)
 MAX_PAYLOAD = MAX_BODY - 2
 OVERHEAD = 6          # sync, len, seq, type, crc x2
 
@@ -70,7 +70,7 @@ class FrameDecoder:
             if i + 2 > n:
                 break
             ln = buf[i + 1]
-            if ln < MIN_BODY:
+            if ln < MIN_BODY or ln > MAX_BODY:
                 self.rejected_bytes += 1
                 i += 1
                 continue

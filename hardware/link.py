@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import serial
 
 from . import protocol as P
-from .errors import BoardError, LinkError, LinkLostError, ProtocolError
+from .errors import BoardError, ConfigError, LinkError, LinkLostError, PortBusyError, ProtocolError
 from .framing import FrameDecoder, encode_frame
 
 REPLY_BYTES = 60          # budget for one reply frame when computing deadlines
@@ -56,17 +56,35 @@ class ClockSync:
     Replies are only ever delayed, so the largest (clock - arrival) is the
     least delayed sample; samples older than ``span_s`` are dropped so that
     a drifting board clock is followed.
+
+    The board clock wraps at 2^32 ticks (protocol v2); each reply's clock is
+    unwrapped to the 64-bit tick nearest to the current estimate, so the
+    ticks this class hands out keep counting through the wrap.
     """
 
     def __init__(self, clock_hz: int, span_s: float = 2.0):
         self.clock_hz = clock_hz
         self.span_s = span_s
         self.samples = deque()
+        self.wraps_seen = 0
 
-    def add(self, host_t: float, board_tick: int) -> None:
+    def unwrap(self, host_t: float, raw_tick: int) -> int:
+        """The 64-bit tick of a wire clock (mod 2^32) received at ``host_t``."""
+        if not self.samples:
+            return int(raw_tick)
+        near = self.board_tick(host_t)
+        tick = P.unwrap_clock(raw_tick, near)
+        if tick // P.CLOCK_MOD > near // P.CLOCK_MOD:
+            self.wraps_seen += 1
+        return tick
+
+    def add(self, host_t: float, raw_tick: int) -> int:
+        """Add a reply's wire clock; returns its unwrapped tick."""
+        board_tick = self.unwrap(host_t, raw_tick)
         self.samples.append((host_t, board_tick / self.clock_hz - host_t))
         while self.samples and host_t - self.samples[0][0] > self.span_s:
             self.samples.popleft()
+        return board_tick
 
     @property
     def ready(self) -> bool:
@@ -82,9 +100,12 @@ class ClockSync:
 class Link:
     def __init__(self, port: str, baudrate: int = 115200, *, window: int = 8, lost_timeout_s: float = 0.3,
                  rto_margin_s: float = 0.08, max_tries: int = 30):
+        b = baudrate
+        if isinstance(b, bool) or not isinstance(b, (int, float)) or not 50 <= b <= 4_000_000 or b != int(b):
+            raise ConfigError("baudrate", f"must be an integer in [50, 4000000] baud, got {baudrate!r}")
         self.port = port
-        self.baudrate = baudrate
-        self.byte_time = 10.0 / baudrate
+        self.baudrate = int(baudrate)
+        self.byte_time = 10.0 / self.baudrate
         self.window = window
         self.lost_timeout_s = lost_timeout_s
         self.rto_margin_s = rto_margin_s
@@ -114,8 +135,14 @@ class Link:
     # ------------------------------------------------------------ lifecycle
     def open(self) -> None:
         try:
-            self.ser = serial.Serial(self.port, self.baudrate, timeout=0.002, write_timeout=1.0)
+            # exclusive: a second host opening the port would interleave its frames with ours
+            # (and its identify would restart the board's sequence numbers mid-move)
+            self.ser = serial.Serial(self.port, self.baudrate, timeout=0.002, write_timeout=1.0,
+                                     exclusive=True)
         except (serial.SerialException, OSError, ValueError) as exc:
+            if _is_lock_failure(exc):
+                raise PortBusyError(f"serial port '{self.port}' is in use by another host "
+                                    f"(opened exclusively); close it first") from None
             raise LinkError(f"cannot open serial port '{self.port}': {exc}") from None
         self.ser.reset_input_buffer()
         self._seq = 0
@@ -318,6 +345,11 @@ class Link:
                 except Exception:       # a failing callback must not hide the link error
                     pass
             p.done.set()
+
+
+def _is_lock_failure(exc) -> bool:
+    """pyserial reports a failed exclusive lock (flock EWOULDBLOCK) as 'Could not exclusively lock'."""
+    return "exclusively lock" in str(exc) or "Resource temporarily unavailable" in str(exc)
 
 
 def check_reply(msg: P.Message, command: str) -> P.Message:

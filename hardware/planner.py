@@ -8,6 +8,7 @@ margin — before anything is sent:
 2. joint limits (robot description) and step limits (axis config), on the
    exact extremes of the interpolant;
 3. step rate and acceleration in steps/s, steps/s² (dense grid, ≤ 1 ms),
+   the step rate summed over the axes against the board's ``max_rate_total``,
    and, when ``max_start_rate_hz`` is set, the velocity jumps from and to
    rest at both ends;
 4. torque / force by the core's inverse dynamics, model 1 (when a robot
@@ -142,7 +143,23 @@ def _limits(traj, config, ideal, desc):
                                       joint=j, value=q, limit=lim, unit=unit)
 
 
-def _rates(traj, config, grid):
+def _total_rate(traj, t, rate, max_total):
+    """Needed time scale for the step rate summed over the axes (the board's max_rate_total)."""
+    if max_total is None:
+        return 1.0, None
+    total = rate.sum(axis=1)
+    k = float(np.max(total)) / float(max_total)
+    if k <= 1:
+        return 1.0, None
+    n = int(np.argmax(total > max_total))
+    j = int(np.argmax(rate[n]))
+    per = ", ".join(f"{r:.6g}" for r in rate[n])
+    return k, StepRateError(f"summed step rate of the three axes ({per} steps/s) above the board's "
+                            f"max_rate_total", sample=_nearest_sample(traj, t[n]), t=float(t[n]), joint=j,
+                            value=float(total[n]), limit=float(max_total), unit="steps/s", scale=k)
+
+
+def _rates(traj, config, grid, max_total=None):
     """Needed time scale for step rate and acceleration; raises when not scaling."""
     t, q, dq, ddq = grid
     spu = config.steps_per_unit
@@ -173,13 +190,16 @@ def _rates(traj, config, grid):
                                   sample=_nearest_sample(traj, t[n]), t=float(t[n]), joint=j,
                                   value=float(jump[e, j]), limit=float(smax[j]), unit="steps/s",
                                   scale=max(k_rate, k_acc, k_jump)))
-    return max(1.0, k_rate, k_acc, k_jump), errs
+    k_tot, e_tot = _total_rate(traj, t, rate, max_total)
+    if e_tot is not None:
+        errs.append(e_tot)
+    return max(1.0, k_rate, k_acc, k_jump, k_tot), errs
 
 
-def _check_dynamic(traj, config, desc):
+def _check_dynamic(traj, config, desc, max_total=None):
     """(needed scale, first error or None) of rate, acceleration and torque."""
     grid = traj.dense()
-    k, errs = _rates(traj, config, grid)
+    k, errs = _rates(traj, config, grid, max_total)
     if desc is not None:
         t, q, dq, ddq = grid
         unit = config.axes[0].effort_unit
@@ -194,8 +214,13 @@ def _check_dynamic(traj, config, desc):
 
 
 def plan(traj: JointTrajectory, config: BoardConfig, *, clock_hz: int, start_positions=None,
-         robot=None, time_scale: bool = False, min_spacing_ticks: int | None = None) -> Plan:
-    """Check and encode ``traj`` for the board (see the module docstring)."""
+         robot=None, time_scale: bool = False, min_spacing_ticks: int | None = None,
+         max_rate_total: float | None = None) -> Plan:
+    """Check and encode ``traj`` for the board (see the module docstring).
+
+    ``max_rate_total``: the board's limit on the step rate summed over the
+    axes (identity ``max_rate_total``); the per-axis limit is in ``config``.
+    """
     k_total = 1.0
     spu = config.steps_per_unit
     x0 = config.to_steps(traj.q[0])
@@ -212,7 +237,7 @@ def plan(traj: JointTrajectory, config: BoardConfig, *, clock_hz: int, start_pos
         coeffs = traj.coefficients()
         ideal = tuple(ideal_steps(traj.t, coeffs[:, j], spu[j], traj.q[:, j]) for j in range(3))
         _limits(traj, config, ideal, robot)
-        k, err = _check_dynamic(traj, config, robot)
+        k, err = _check_dynamic(traj, config, robot, max_rate_total)
         if err is None:
             k_sp, err = _spacing(traj, config, ideal, clock_hz, min_spacing_ticks)
             k = max(k, k_sp)

@@ -25,7 +25,7 @@ import numpy as np
 
 from .errors import ProtocolError
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 #: fixed-point fraction bits of ``interval`` and ``add`` (units of 2^-12 clock ticks)
 FRAC_BITS = 12
 #: most steps in one segment; = 2**FRAC_BITS so that the host can always place
@@ -33,7 +33,20 @@ FRAC_BITS = 12
 MAX_COUNT = 1 << FRAC_BITS
 #: bound of interval (and of the last interval of a segment), Q12 units: 2^32 ticks
 MAX_INTERVAL = 1 << 44
+#: bound of |add| (Q12 units): the firmware keeps add in 32 bits (v2)
+MAX_ADD = 1 << 31
 N_AXES = 3
+#: the board clock is 32-bit and wraps (v2): every ``clock`` field is the tick count mod 2^32
+CLOCK_BITS = 32
+CLOCK_MOD = 1 << CLOCK_BITS
+#: positions are int32 on the board, symmetric range (v2)
+POS_MAX = (1 << 31) - 1
+#: configuration bounds (PROTOCOL.md §5a)
+MAX_STEPS_PER_REV = 1 << 24
+U32_MAX = (1 << 32) - 1
+WATCHDOG_MS = (10, 10_000)
+#: stop time bound: max_rate_hz / max_accel <= STOP_TIME_MAX_S, i.e. max_rate_hz <= 2 * max_accel
+STOP_TIME_MAX_S = 2
 
 MESSAGE_FORMATS = (
     # host -> board
@@ -53,7 +66,7 @@ MESSAGE_FORMATS = (
     (0x0D, "clear_fault"),
     # board -> host (every host frame gets exactly one of these, same seq)
     (0x81, "identity version=%u axes=%u capabilities=%u clock_hz=%u queue_capacity=%u "
-           "frac_bits=%u firmware=%s"),
+           "frac_bits=%u max_rate_axis=%u max_rate_total=%u window=%u firmware=%s"),
     (0x82, "ack next=%u clock=%u fault=%u flags=%u done1=%u done2=%u done3=%u"),
     (0x83, "status clock=%u flags=%u fault=%u fault_axis=%i enabled=%u pos1=%i pos2=%i pos3=%i "
            "depth1=%u depth2=%u depth3=%u exec1=%u exec2=%u exec3=%u done1=%u done2=%u done3=%u "
@@ -98,6 +111,7 @@ class Flag(IntEnum):
     STOPPING = 4        # decelerating after stop or a fault
     POSITION_READ = 8   # the host read the position since motion ended
     CONFIGURED = 16     # every axis configured
+    ESTOP_INPUT = 32    # the emergency-stop input is asserted (v2)
 
 
 class Capability(IntEnum):
@@ -281,10 +295,49 @@ def segment_ticks(anchor: int, count: int, interval: int, add: int,
 
 def segment_valid(count: int, interval: int, add: int) -> bool:
     """Range rule of a segment (else the board faults BAD_SEGMENT)."""
-    if not 1 <= count <= MAX_COUNT:
+    if not 1 <= count <= MAX_COUNT or not -MAX_ADD < add < MAX_ADD:
         return False
     last = interval + (count - 1) * add
     return 0 < interval < MAX_INTERVAL and 0 < last < MAX_INTERVAL
+
+
+# ---------------------------------------------------------------- range rules (PROTOCOL.md §5a)
+
+def _in(v, lo, hi) -> bool:
+    return lo <= v <= hi
+
+
+def configure_axis_refusal(f: dict, max_rate_axis: int):
+    """(axis, field index) of the first out-of-range field of a configure_axis, or None.
+
+    The board answers ``error BAD_ARGUMENT axis detail=field index``; the same
+    rules are checked by the host before sending (one definition, both ends).
+    """
+    if not _in(f["axis"], 0, N_AXES - 1):
+        return -1, 0
+    k = f["axis"]
+    checks = (
+        f["kind"] in (KIND_ROTARY, KIND_LINEAR),
+        _in(f["steps_per_rev"], 1, MAX_STEPS_PER_REV),
+        _in(f["transmission_micro"], 1, U32_MAX),
+        f["dir"] in (1, -1),
+        _in(f["min_steps"], -POS_MAX, POS_MAX),
+        _in(f["max_steps"], -POS_MAX, POS_MAX) and f["min_steps"] < f["max_steps"],
+        _in(f["max_rate_hz"], 1, max_rate_axis),
+        _in(f["max_accel"], 1, U32_MAX) and f["max_rate_hz"] <= STOP_TIME_MAX_S * f["max_accel"],
+    )
+    for i, ok in enumerate(checks, start=1):
+        if not ok:
+            return k, i
+    return None
+
+
+def unwrap_clock(raw: int, near: int) -> int:
+    """The tick nearest to ``near`` whose value mod 2^32 is ``raw`` (signed 32-bit difference)."""
+    d = (int(raw) - int(near)) % CLOCK_MOD
+    if d >= CLOCK_MOD // 2:
+        d -= CLOCK_MOD
+    return int(near) + d
 
 
 def min_step_spacing_ticks(clock_hz: int, max_rate_hz: int) -> int:

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .protocol import FRAC_BITS, HEAD_DIR_NEG, HEAD_FINAL, MAX_COUNT, MAX_INTERVAL
+from .protocol import FRAC_BITS, HEAD_DIR_NEG, HEAD_FINAL, MAX_ADD, MAX_COUNT, MAX_INTERVAL
 
 # ----------------------------------------------------------------- ideal steps
 
@@ -280,7 +280,7 @@ def _fit(b, e, W, min_spacing, F, start_anchor, fit="ls"):
     bad |= sp
     seg_ok = np.add.reduceat(bad.astype(np.int8), starts) == 0
     last = I + (n - 1) * A
-    seg_ok &= (I > 0) & (I < MAX_INTERVAL) & (last > 0) & (last < MAX_INTERVAL)
+    seg_ok &= (I > 0) & (I < MAX_INTERVAL) & (last > 0) & (last < MAX_INTERVAL) & (np.abs(A) < MAX_ADD)
     seg_ok &= ex[ends - 1] == c[e - 1]
     return seg_ok, I, A, ex
 

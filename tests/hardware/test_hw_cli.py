@@ -60,7 +60,7 @@ def write_id_csv(path, robot, traj):
 def test_emulate_info_status_move_run(emulator_process, tmp_path):
     port = emulator_process
     info = json.loads(hw("info", "--port", port, "--json").stdout)
-    assert info["protocol_version"] == 1 and info["axes"] == 3 and info["clock_hz"] == 10_000_000
+    assert info["protocol_version"] == 2 and info["axes"] == 3 and info["clock_hz"] == 10_000_000
     st = json.loads(hw("status", "--port", port, "--json").stdout)
     for key in ("positions_steps", "queue_depth", "faults", "retransmits", "rejected_bytes"):
         assert key in st
