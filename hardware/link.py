@@ -66,16 +66,16 @@ class ClockSync:
         self.clock_hz = clock_hz
         self.span_s = span_s
         self.samples = deque()
-        self.wraps_seen = 0
+        self.wraps_seen = 0         # board clock wraps crossed (protocol v2: 32-bit clock)
+        self._epoch = None
 
     def unwrap(self, host_t: float, raw_tick: int) -> int:
         """The 64-bit tick of a wire clock (mod 2^32) received at ``host_t``."""
-        if not self.samples:
-            return int(raw_tick)
-        near = self.board_tick(host_t)
-        tick = P.unwrap_clock(raw_tick, near)
-        if tick // P.CLOCK_MOD > near // P.CLOCK_MOD:
-            self.wraps_seen += 1
+        tick = int(raw_tick) if not self.samples else P.unwrap_clock(raw_tick, self.board_tick(host_t))
+        epoch = tick // P.CLOCK_MOD
+        if self._epoch is not None and epoch > self._epoch:
+            self.wraps_seen += epoch - self._epoch
+        self._epoch = epoch if self._epoch is None else max(epoch, self._epoch)
         return tick
 
     def add(self, host_t: float, raw_tick: int) -> int:
@@ -130,6 +130,7 @@ class Link:
         self.retransmits = 0
         self.naks = 0
         self.bad_messages = 0
+        self.peak_in_flight = 0         # most frames ever unacknowledged at once (<= window)
         self.last_tx_time = 0.0
 
     # ------------------------------------------------------------ lifecycle
@@ -298,6 +299,7 @@ class Link:
                 self._seq = (self._seq + 1) & 0xFF
                 p.frame = encode_frame(p.seq, p.type_id, p.payload)
                 self._inflight[p.seq] = p
+                self.peak_in_flight = max(self.peak_in_flight, len(self._inflight))
             self._write(p, now)
 
     def _timers(self, now: float) -> None:
