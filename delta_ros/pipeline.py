@@ -107,6 +107,7 @@ class Pipeline:
         self._executor = None
         self._thread = None
         self._stop = threading.Event()
+        self._failure = None
         self._tmp = None
         self._pubs = {}
         self._latest = {}
@@ -163,10 +164,10 @@ class Pipeline:
         while not self._stop.is_set():
             try:
                 self._executor.spin_once()
-            except Exception:            # the context went down under us: closing
-                if self._stop.is_set():
-                    return
-                raise
+            except Exception as exc:     # a callback failed: the caller's next wait reports it
+                if not self._stop.is_set():
+                    self._failure = exc
+                return
 
     def _add(self, name: str):
         args = ros_args(self.opts, name)
@@ -276,6 +277,9 @@ class Pipeline:
         """One round of the executor (foreground), or a short sleep (background)."""
         if self.children is not None:
             self.children.check()
+        if self._failure is not None:
+            raise RunError(f"the pipeline's executor thread stopped: {type(self._failure).__name__}: "
+                           f"{self._failure}")
         if self._thread is not None:
             time.sleep(0.005)
         else:

@@ -57,7 +57,8 @@ def test_wall_clock_run_of_5_s_at_500_hz(ros_context):
     assert s["max_platform_error"] <= 5e-2
 
 
-def test_the_json_summary_is_one_line_with_the_contract_keys(tmp_path):
+def test_the_json_summary_is_one_line_with_the_contract_keys(tmp_path, ros_domain):
+    # (ros_domain: the child runs in a leased domain, never next to another run)
     out = tmp_path / "run.mcap"
     r = _cli("run", "sim", "--robot", "3pus", "--duration", "0.3", "--from", "0.1", "--json",
              "--record", str(out))
