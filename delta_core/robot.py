@@ -27,7 +27,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import DescriptionError
+from .errors import DescriptionError, KinematicsError
+from .kinematics import check_pose
 
 FAMILIES = ("rus", "pus")
 
@@ -141,8 +142,6 @@ class RobotDescription:
         elif not isinstance(self.drive, Drive):
             raise DescriptionError("drive", f"must be a mapping of drive fields, got {self.drive!r}", src)
         # A description whose home pose is unreachable is useless: refuse it now.
-        from .kinematics import check_pose  # local: kinematics imports this module
-        from .errors import KinematicsError
         try:
             check_pose(self, np.asarray(self.home, dtype=float))
         except KinematicsError as exc:

@@ -1,6 +1,6 @@
 """PC <-> Main board link for the Delta robots: protocol, planner, host Board, emulator.
 
-See hardware/PROTOCOL.md for the wire protocol and docs/readme/hardware.md
+See hardware/PROTOCOL.md for the wire protocol and docs/hardware.md
 for the command line (``delta-hw``) and the ``Board`` API.
 """
 from .axis import AxisConfig, BoardConfig

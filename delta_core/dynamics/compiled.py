@@ -181,11 +181,6 @@ def _cross(a, b):
 
 
 @njit(cache=True)
-def _skew(v):
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-@njit(cache=True)
 def kernel(p, model, q, dq):
     """(M̄, C̄, ḡ, R, s, ṡ, ok, cond_active, cond_passive) at one state.
 

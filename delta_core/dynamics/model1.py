@@ -7,7 +7,8 @@ three per leg (legs 1..3 in order, rows x, y, z), eqs. (2.18) / (2.67):
 
     f_leg i = P − A_z(α_i) (B_i(q_i) + L2 u(a_i, b_i) − (r, 0, 0)) = 0
 
-which, written out, is exactly the printed f_{k+1..k+3}.  Bodies: the three
+which, written out, is exactly the printed f_{k+1..k+3} (written once, in
+``kinematics.constraints``).  Bodies: the three
 actuators (arm θ with inertia I1, or slider), the three rods (mass m2, centre
 at B_i + L2/2 u, inertia I2 in the rod frame R_y(a) R_z(b), body-frame
 ω = (ȧ sin b, ȧ cos b, ḃ) (2.27)/(2.71)) and the platform (mp, translating).
@@ -24,7 +25,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kinematics import family, leg_rotations, rod_direction
+from ..kinematics import family, leg_rotations
+from ..kinematics.constraints import (rod_columns, rod_constraint_jacobian, rod_constraint_jacobian_dot,
+                                      rod_constraints, split_rods)
 from .bodies import Bodies
 
 N_COORDS = 12
@@ -34,65 +37,11 @@ DEPENDENT = slice(3, 12)
 PLATFORM = slice(9, 12)
 
 
-def _split(s):
-    return s[:, 0:3], s[:, 3:6], s[:, 6:9], s[:, 9:12]
-
-
-def constraints(desc, s):
-    """f(s), (N, 9), eqs. (2.18) / (2.67)."""
-    s = np.atleast_2d(s)
-    q, a, b, P = _split(s)
-    Rz = leg_rotations(desc)
-    B, _, _ = family(desc).elbow(desc, q)
-    u = rod_direction(a, b)[0]
-    v = B + desc.L2 * u - np.array([desc.r, 0.0, 0.0])
-    f = P[:, None, :] - np.einsum("lij,nlj->nli", Rz, v)
-    return f.reshape(-1, 9)
-
-
-def _cols(desc, q, a, b, dq=None, da=None, db=None):
-    """Per-leg base-frame vectors (N, 3legs, 3) used by Φ and the rod bodies."""
-    Rz = leg_rotations(desc)
-    B, dB, ddB = family(desc).elbow(desc, q)
-    u, ua, ub, uaa, uab, ubb = rod_direction(a, b)
-    rot = lambda v: np.einsum("lij,nlj->nli", Rz, v)  # noqa: E731
-    out = dict(dB=rot(dB), ua=rot(ua), ub=rot(ub), B=rot(B), u=rot(u))
-    if dq is not None:
-        out["ddB_dq"] = rot(ddB * dq[..., None])
-        out["dua"] = rot(uaa * da[..., None] + uab * db[..., None])
-        out["dub"] = rot(uab * da[..., None] + ubb * db[..., None])
-    return out
-
-
-def _scatter_legs(N, cq, ca, cb, P_block):
-    """Assemble (N, 9, 12) from per-leg columns (N, 3, 3) and a P block."""
-    J = np.zeros((N, 3, 3, 12))
-    legs = np.arange(3)
-    J[:, legs, :, legs] = np.moveaxis(cq, 1, 0)
-    J[:, legs, :, 3 + legs] = np.moveaxis(ca, 1, 0)
-    J[:, legs, :, 6 + legs] = np.moveaxis(cb, 1, 0)
-    if P_block is not None:
-        J[:, :, :, 9:12] = P_block
-    return J.reshape(N, 9, 12)
-
-
-def constraint_jacobian(desc, s):
-    """Φ_s = ∂f/∂s, (N, 9, 12)."""
-    s = np.atleast_2d(s)
-    q, a, b, _ = _split(s)
-    c = _cols(desc, q, a, b)
-    L = desc.L2
-    return _scatter_legs(s.shape[0], -c["dB"], -L * c["ua"], -L * c["ub"], np.eye(3))
-
-
-def constraint_jacobian_dot(desc, s, ds):
-    """Φ̇_s = dΦ_s/dt along ṡ, (N, 9, 12)."""
-    s, ds = np.atleast_2d(s), np.atleast_2d(ds)
-    q, a, b, _ = _split(s)
-    dq, da, db, _ = _split(ds)
-    c = _cols(desc, q, a, b, dq, da, db)
-    L = desc.L2
-    return _scatter_legs(s.shape[0], -c["ddB_dq"], -L * c["dua"], -L * c["dub"], None)
+# the constraint equations live with the kinematics; the model exposes them under its own names
+constraints = rod_constraints
+constraint_jacobian = rod_constraint_jacobian
+constraint_jacobian_dot = rod_constraint_jacobian_dot
+_split = split_rods
 
 
 def bodies(desc, s, ds) -> Bodies:
@@ -105,7 +54,7 @@ def bodies(desc, s, ds) -> Bodies:
     Rz = leg_rotations(desc)
     rot = lambda v: np.einsum("lij,nlj->nli", Rz, v)  # noqa: E731
     legs = np.arange(3)
-    c = _cols(desc, q, a, b, dq, da, db)
+    c = rod_columns(desc, q, a, b, dq, da, db)
     h = 0.5 * desc.L2
     # translating points: actuator CoM (3), rod CoM (3), platform (1)
     JT = np.zeros((N, 7, 3, 12))

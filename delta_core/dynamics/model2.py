@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..kinematics import family, leg_rotations
+from ..kinematics.constraints import (minimal_constraint_jacobian, minimal_constraint_jacobian_dot,
+                                      minimal_constraints)
 from .bodies import Bodies
 
 N_COORDS = 6
@@ -27,46 +29,10 @@ DEPENDENT = slice(3, 6)
 PLATFORM = slice(3, 6)
 
 
-def _w(desc, s):
-    q, P = s[:, 0:3], s[:, 3:6]
-    Rz = leg_rotations(desc)
-    B, dB, ddB = family(desc).elbow(desc, q)
-    rot = lambda v: np.einsum("lij,nlj->nli", Rz, v)  # noqa: E731
-    w = P[:, None, :] + rot(np.array([desc.r, 0.0, 0.0]) - B)
-    return w, rot(dB), rot(ddB)
-
-
-def constraints(desc, s):
-    """f(s), (N, 3), eqs. (2.49)/(2.84)."""
-    s = np.atleast_2d(s)
-    w, _, _ = _w(desc, s)
-    return desc.L2 ** 2 - np.einsum("nli,nli->nl", w, w)
-
-
-def constraint_jacobian(desc, s):
-    """Φ_s, (N, 3, 6): ∂f_i/∂q_i = 2 w_i·B'_i, ∂f_i/∂P = −2 w_iᵀ."""
-    s = np.atleast_2d(s)
-    w, dB, _ = _w(desc, s)
-    N = s.shape[0]
-    J = np.zeros((N, 3, 6))
-    legs = np.arange(3)
-    J[:, legs, legs] = 2.0 * np.einsum("nli,nli->nl", w, dB)
-    J[:, :, 3:6] = -2.0 * w
-    return J
-
-
-def constraint_jacobian_dot(desc, s, ds):
-    """Φ̇_s along ṡ, (N, 3, 6), with ẇ_i = Ṗ − B'_i q̇_i."""
-    s, ds = np.atleast_2d(s), np.atleast_2d(ds)
-    w, dB, ddB = _w(desc, s)
-    dq, dP = ds[:, 0:3], ds[:, 3:6]
-    dw = dP[:, None, :] - dB * dq[..., None]
-    N = s.shape[0]
-    J = np.zeros((N, 3, 6))
-    legs = np.arange(3)
-    J[:, legs, legs] = 2.0 * (np.einsum("nli,nli->nl", dw, dB) + np.einsum("nli,nli->nl", w, ddB) * dq)
-    J[:, :, 3:6] = -2.0 * dw
-    return J
+# the constraint equations live with the kinematics; the model exposes them under its own names
+constraints = minimal_constraints
+constraint_jacobian = minimal_constraint_jacobian
+constraint_jacobian_dot = minimal_constraint_jacobian_dot
 
 
 def bodies(desc, s, ds) -> Bodies:

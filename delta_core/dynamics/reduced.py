@@ -20,8 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kinematics import family, forward_kinematics, leg_rotations, passive_angles, rod_vectors
-from . import get_model, inverse_dynamics_state, matrices, projection, projection_dot
+from ..kinematics import (family, forward_kinematics, leg_rotations, passive_angles, platform_acceleration0,
+                          rod_vectors)
+from . import inverse_dynamics_state, matrices, projection, projection_dot
 
 
 @dataclass(frozen=True)
@@ -54,9 +55,7 @@ def mixed_state(desc, model: int, q, dq) -> MixedState:
     P = forward_kinematics(desc, q, check=False)
     JP, w, dBb, ddBb = _platform_jacobian(desc, q, P)
     dP = np.einsum("nij,nj->ni", JP, dq)
-    dw = dP[:, None, :] - dBb * dq[..., None]
-    rhs = np.einsum("nli,nli->nl", w, ddBb) * dq * dq - np.einsum("nli,nli->nl", dw, dw)
-    ddP0 = np.linalg.solve(w, rhs[..., None])[..., 0]
+    ddP0 = platform_acceleration0(w, dBb, ddBb, dq, dP)
     if int(model) == 2:
         s = np.concatenate((q, P), 1)
         ds = np.concatenate((dq, dP), 1)
@@ -111,12 +110,3 @@ def mixed_matrices(desc, model: int, q, dq):
     Cbar = Rt @ (mt.M @ dR + mt.C @ R)
     gbar = np.einsum("nki,nk->ni", R, mt.g)
     return Mbar, Cbar, gbar
-
-
-def project_force(st: MixedState, d):
-    """d̄ = Rᵀ d for a generalized force d in the model's layout, (N, 3)."""
-    return np.einsum("nki,nk->ni", st.R, np.atleast_2d(d))
-
-
-def model_layout_size(model: int) -> int:
-    return get_model(model).N_COORDS

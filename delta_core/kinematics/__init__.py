@@ -13,39 +13,14 @@ return arrays with the same leading shape.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
-from types import ModuleType
 
 import numpy as np
 
 from ..errors import InputError, SingularityError, UnreachableError
-from . import pus, rus
+from .constraints import rod_constraints
+from .frames import FAMILIES, family, leg_rotations, rod_direction  # noqa: F401  (re-exported)
 from .vectors import cross, vec3  # noqa: F401  (re-exported)
 
-FAMILIES: dict[str, ModuleType] = {"rus": rus, "pus": pus}
-
-
-def family(desc) -> ModuleType:
-    """The kinematics module of a description's family."""
-    return FAMILIES[desc.family]
-
-
-def leg_rotations(desc) -> np.ndarray:
-    """A_z(α_i) for the three legs, shape (3, 3, 3): base ← leg frame (read-only)."""
-    return _rotations(desc.alpha)
-
-
-@lru_cache(maxsize=64)
-def _rotations(alpha: tuple) -> np.ndarray:
-    # a pure memo of a function of the (immutable) α angles: the hot paths ask often
-    a = np.asarray(alpha, dtype=float)
-    Rz = np.zeros((3, 3, 3))
-    Rz[:, 0, 0] = Rz[:, 1, 1] = np.cos(a)
-    Rz[:, 1, 0] = np.sin(a)
-    Rz[:, 0, 1] = -np.sin(a)
-    Rz[:, 2, 2] = 1.0
-    Rz.flags.writeable = False
-    return Rz
 
 
 def _batch(x, name, width=3):
@@ -62,24 +37,6 @@ def _batch(x, name, width=3):
         bad = int(np.argwhere(~np.isfinite(a))[0, 0])
         raise InputError(name, "contains a non-finite value", None if single else bad)
     return a, single
-
-
-def rod_direction(a, b):
-    """u(a, b) = (cos a cos b, sin b, -sin a cos b) with its partial derivatives.
-
-    a is the rod angle about y (ψ for the 3RUS, θ for the 3PUS) and b the
-    angle about z (γ): the rod frame is R_y(a) R_z(b), x along the rod.
-    Returns u, u_a, u_b, u_aa, u_ab, u_bb, each (..., 3).
-    """
-    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
-    cacb, sacb, casb, sasb = ca * cb, sa * cb, ca * sb, sa * sb
-    u = vec3(cacb, sb, -sacb)
-    ua = vec3(-sacb, 0.0, -cacb)
-    ub = vec3(-casb, cb, sasb)
-    uaa = vec3(-cacb, 0.0, sacb)
-    uab = vec3(sasb, 0.0, casb)
-    ubb = vec3(-cacb, -sb, sacb)
-    return u, ua, ub, uaa, uab, ubb
 
 
 def platform_ends(desc, P):
@@ -316,8 +273,7 @@ def inverse_kinematics(desc, P, dP=None, ddP=None, check: bool = True) -> IKResu
     s = np.concatenate((q, a, b, Pb), axis=1)
     ds = np.concatenate((dq, da, db, dPb), axis=1)
     dds = np.concatenate((ddq, dda, ddb, ddPb), axis=1)
-    from ..dynamics import model1
-    res = np.abs(model1.constraints(desc, s)).max(axis=-1)
+    res = np.abs(rod_constraints(desc, s)).max(axis=-1)
     out = IKResult(q, dq, ddq, s, ds, dds, res, act, pas)
     return out.single() if single else out
 
@@ -404,8 +360,15 @@ def velocity_product_rates(desc, q, dq):
     # w_i·Ṗ = (w_i·B'_i) q̇_i
     rhs = np.einsum("nli,nli->nl", w, dBb) * dqb
     dP = np.linalg.solve(w, rhs[..., None])[..., 0]
-    dw = dP[:, None, :] - dBb * dqb[..., None]
-    # w·P̈ = w·B'' q̇² - |ẇ|²   (q̈ = 0)
-    rhs2 = np.einsum("nli,nli->nl", w, ddBb) * dqb * dqb - np.einsum("nli,nli->nl", dw, dw)
-    ddP = np.linalg.solve(w, rhs2[..., None])[..., 0]
-    return P, dP, ddP
+    return P, dP, platform_acceleration0(w, dBb, ddBb, dqb, dP)
+
+
+def platform_acceleration0(w, dBb, ddBb, dq, dP):
+    """P̈₀: the platform acceleration at q̈ = 0 (the Ṙq̇ part of (4.9) for P), (N, 3).
+
+    From differentiating w_i·w_i = L2² twice with q̈ = 0:
+    w_i·P̈₀ = (w_i·B''_i) q̇_i² − |ẇ_i|², ẇ_i = Ṗ − B'_i q̇_i (base frame).
+    """
+    dw = dP[:, None, :] - dBb * dq[..., None]
+    rhs = np.einsum("nli,nli->nl", w, ddBb) * dq * dq - np.einsum("nli,nli->nl", dw, dw)
+    return np.linalg.solve(w, rhs[..., None])[..., 0]

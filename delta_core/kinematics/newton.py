@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import InputError, KinematicsError, SingularityError
 from . import inverse_kinematics
+from .constraints import LAYOUTS
 
 
 @dataclass(frozen=True)
@@ -34,9 +35,11 @@ class NewtonIKResult:
 
 
 def _layout(model):
-    from ..dynamics import get_model
-    mod = get_model(model)
-    n = mod.N_COORDS
+    try:
+        mod = LAYOUTS[int(model)]
+    except (KeyError, ValueError, TypeError):
+        raise InputError("model", f"must be 1 (rigid rods) or 2 (point masses), got {model!r}") from None
+    n = mod.n_coords
     xcols = np.arange(n - 3, n)
     qcols = np.arange(0, n - 3)
     return mod, qcols, xcols
@@ -60,7 +63,7 @@ def trajectory_ik(desc, t, P, dP, ddP, model: int = 1, guess=None, tol: float = 
     for name, a in (("t", t), ("P", P), ("dP", dP), ("ddP", ddP)):
         if not np.all(np.isfinite(a)):
             raise InputError(name, "contains a non-finite value", int(np.argwhere(~np.isfinite(a.reshape(N, -1)))[0, 0]))
-    n = mod.N_COORDS
+    n = mod.n_coords
     if guess is None:
         home = inverse_kinematics(desc, np.asarray(desc.home, dtype=float))
         guess = home.s if model == 1 else home.s[np.r_[0:3, 9:12]]
