@@ -38,10 +38,13 @@ from pathlib import Path
 import numpy as np
 
 from delta_core.control import make_controller
+from delta_core.progress import Progress
 from delta_core.robot import load_robot
 from delta_core.sim import Plant, simulate
 from delta_core.sim.baumgarte import BaumgartePlant
 from delta_core.sim.baumgarte import simulate as simulate_literal
+
+from .results import Report
 
 CONTROLLERS = ("pd", "pid", "smc", "rbf-smc")
 RTOL_LADDER = (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
@@ -72,12 +75,13 @@ def say(msg: str) -> None:
 
 
 def progress(label: str):
-    """A progress line on stderr (overwritten in place)."""
+    """A progress callback (fraction 0..1) drawn on a terminal only."""
+    bar = Progress("  " + label)
+
     def cb(frac):
-        sys.stderr.write(f"\r  {label}: {100 * frac:5.1f} %")
+        bar.update(frac)
         if frac >= 1.0:
-            sys.stderr.write("\r" + " " * (len(label) + 14) + "\r")
-        sys.stderr.flush()
+            bar.close()
     return cb
 
 
@@ -351,6 +355,14 @@ def main(argv=None) -> dict:
     results["batched"] = dict(K=args.batch, aggregate_rtf_wall=bw, aggregate_rtf_cpu=bc)
     say(f"  aggregate RTF {bw:.2f} wall / {bc:.2f} CPU (robot-seconds per second)")
 
+    rep = Report("sim", "Closed loop (3RUS model 1, exact plant, 1 kHz, text gains)")
+    for name, row in results["controllers"].items():
+        rep.add(f"real-time factor by CPU time, {name}", row["Plant"]["rtf_cpu"], "×", aim=(">=", AIM_RTF),
+                baseline=f"literal Baumgarte DAE {row['literal']['rtf_cpu']:.4f}×")
+        rep.add(f"… ratio to the literal DAE at the same accuracy, {name}", row["Plant"]["ratio_cpu"], "×",
+                aim=(">=", AIM_RATIO))
+    rep.add(f"{args.batch} robots in lock-step (PD), robot-seconds per CPU-second", bc, "robot-s/s")
+    rep.save()
     rtfs = [v["Plant"]["rtf_cpu"] for v in results["controllers"].values()]
     ratios = [v["Plant"]["ratio_cpu"] for v in results["controllers"].values()]
     say(f"summary (CPU time): Plant RTF {min(rtfs):.2f}–{max(rtfs):.2f} (aim ≥ {AIM_RTF:g}: "
