@@ -7,7 +7,7 @@ from .axis import AxisConfig, BoardConfig
 from .board import Board, BoardStatus, Identity, RunReport, StreamJob
 from .emulator import BoardCore, Emulator
 from .errors import (AccelerationError, BoardError, BoardFaultError, ConfigError, HardwareError,
-                     JointLimitError, LinkError, LinkLostError, ProtocolError, RefusedError,
+                     JointLimitError, LinkError, LinkLostError, PortBusyError, ProtocolError, RefusedError,
                      StartMismatchError, StepRateError, TorqueLimitError, TrajectoryInputError)
 from .joint_trajectory import JointTrajectory
 from .planner import Plan, TimeScaledWarning, plan
@@ -16,6 +16,6 @@ __all__ = [
     "AxisConfig", "BoardConfig", "Board", "BoardStatus", "Identity", "RunReport", "StreamJob",
     "BoardCore", "Emulator", "JointTrajectory", "Plan", "TimeScaledWarning", "plan",
     "AccelerationError", "BoardError", "BoardFaultError", "ConfigError", "HardwareError",
-    "JointLimitError", "LinkError", "LinkLostError", "ProtocolError", "RefusedError",
+    "JointLimitError", "LinkError", "LinkLostError", "PortBusyError", "ProtocolError", "RefusedError",
     "StartMismatchError", "StepRateError", "TorqueLimitError", "TrajectoryInputError",
 ]
