@@ -34,14 +34,14 @@ def _samples(desc, n, period=1.0):
     return reference(desc, period).evaluate(t)
 
 
-def _per_call(f, n, repeat=3):
+def _per_call(f, n, repeat=3, clock=time.perf_counter):
     """Median over ``repeat`` passes of the mean time of f(k), k < n (s)."""
     out = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         for k in range(n):
             f(k)
-        out.append((time.perf_counter() - t0) / n)
+        out.append((clock() - t0) / n)
     return statistics.median(out)
 
 
@@ -64,11 +64,14 @@ def pinocchio_states(desc, n=1000):
     return robot, data, states, res.tau
 
 
-def pinocchio_id_seconds(desc=None, n=1000) -> float:
-    """Median per-sample time of Pinocchio's constrained ID of the 3RUS (or ``desc``), s."""
+def pinocchio_id_seconds(desc=None, n=1000, clock=time.process_time) -> float:
+    """Per-sample time of Pinocchio's constrained ID of the 3RUS (or ``desc``), s (median of 5 passes).
+
+    By process CPU time by default, as the closed-loop real-time factors it normalises.
+    """
     from . import pinocchio_model as pm
     robot, data, states, _ = pinocchio_states(load_robot("3rus") if desc is None else desc, n)
-    return _per_call(lambda k: pm.constrained_inverse_dynamics(robot, data, *states[k]), n)
+    return _per_call(lambda k: pm.constrained_inverse_dynamics(robot, data, *states[k]), n, 5, clock)
 
 
 def main() -> None:

@@ -18,6 +18,7 @@ import numpy as np
 from ..control import JointMeasurement, JointTarget
 from ..errors import InputError
 from ..kinematics import inverse_kinematics
+from . import compiled_loop as _fast
 from .plant import Plant, PlantState
 
 
@@ -99,16 +100,22 @@ def run_setup(desc, path, duration, rate_hz, P0):
 
 
 def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P0=None,
-             plant: Plant | None = None, progress: Callable[[float], None] | None = None) -> SimulationResult:
+             plant: Plant | None = None, progress: Callable[[float], None] | None = None,
+             compiled_loop: bool = True) -> SimulationResult:
     """Run ``controller`` on ``plant`` (default: exact model 1) along ``path``.
 
     The desired joint trajectory is computed up front (the whole path is
     refused if any sample is unreachable or near-singular, before anything
     moves).  ``P0``: the plant's start point, at rest (default: SPEC §4.3).
+    ``compiled_loop``: run the ticks in compiled code where that computes the
+    same thing (``sim.compiled_loop.eligible``); False: the Python tick loop
+    below, the reference.
     """
     plant = Plant(desc) if plant is None else plant
     dt, n, t, qd, dqd, ddqd, Pd, P0 = run_setup(desc, path, duration, rate_hz, P0)
     st0 = plant.initial_state(P0)
+    if compiled_loop and _fast.eligible(controller, plant):
+        return _fast.simulate_ticks(desc, controller, plant, t, qd, dqd, ddqd, Pd, st0.q, progress)
     K = np.size(np.asarray(plant.scale))
     q = np.tile(st0.q, (K, 1))
     state = PlantState(0.0, q, np.zeros_like(q))

@@ -1,0 +1,253 @@
+"""The closed loop in compiled code: control law + all RK4 stages + the record, many ticks per call.
+
+``closed_loop.simulate`` drives any controller and plant tick by tick from
+Python; that loop is the reference.  For the common case — a ``Plant`` of one
+robot integrated by fixed-step RK4 and one of the four built-in controllers
+(PD, PID, SMC, RBF-SMC) — this module runs the same ticks inside one numba
+function, with the same equations taken from the same places:
+
+* the design model's M̄, C̄, ḡ (4.11) and the plant's RK4 step are the
+  compiled kernel's ``kernel`` and ``rk4_step`` (dynamics/compiled.py), as in
+  ``Controller.model_terms`` and ``Plant._rk4_compiled``;
+* the control laws are those of control/computed_torque.py (4.18)/(4.26),
+  sliding_mode.py (4.41)/(4.45) and rbf_sliding_mode.py (4.58)–(4.63),
+  written for one robot in scalar loops, in the same order of operations;
+* the refusals (singular measured state, non-finite torque, plant through a
+  singular configuration) are the reference's, with the same messages.
+
+The disturbance d(t) (a Python callable) is evaluated up front at the RK4
+stage times.  Trajectories equal the reference route's to 1e-12 m
+(tests/core/test_sim_compiled_loop.py).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..dynamics import compiled
+from ..dynamics.compiled import njit
+from ..errors import SingularityError
+
+LAWS = {"pd": 0, "pid": 1, "smc": 2, "rbf-smc": 3}
+OK, DESIGN_SINGULAR, TORQUE_NONFINITE, PLANT_SINGULAR, PLANT_NONFINITE = range(5)
+BLOCK = 100     # ticks per call when a progress callback wants to be told
+
+
+def eligible(controller, plant) -> bool:
+    """True where the compiled loop computes exactly what the Python loop would."""
+    from ..control import REGISTRY
+    from .plant import Plant
+    return (compiled.HAVE_NUMBA and type(plant) is Plant and plant.method == "rk4" and plant.use_compiled
+            and not plant.damping and np.size(np.asarray(plant.scale)) == 1
+            and type(controller) is REGISTRY.get(getattr(controller, "name", None)))
+
+
+def _gains(controller) -> np.ndarray:
+    """The law's gains as rows of a (5, 3) array (see ``_law``)."""
+    g = controller.gains
+    G = np.zeros((5, 3))
+    if controller.name in ("pd", "pid"):
+        G[0], G[1] = g.kp, g.kd
+        if controller.name == "pid":
+            G[2] = g.ki
+    elif controller.name == "smc":
+        G[0], G[1], G[2] = g.k_pd, g.k_s, g.lam
+        G[3, 0] = 1.0 if g.switching == "sign" else 0.0
+    else:
+        G[0], G[1], G[2], G[3] = g.k, g.lam, g.chi, g.c
+        G[4, 0], G[4, 1] = g.eta, g.gamma
+    return G
+
+
+@njit(cache=True)
+def _mv3(A, x, out):
+    for i in range(3):
+        out[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
+
+
+@njit(cache=True)
+def _law(law, G, M, C, gv, q, dq, qd, dqd, ddqd, dt, I, W, tau):
+    """τ of one robot by the controller ``law`` (its state I / W updated in place)."""
+    a = np.empty(3)
+    b = np.empty(3)
+    Ma = np.empty(3)
+    Cb = np.empty(3)
+    if law <= 1:                                     # PD / PID (4.18), (4.26)
+        for i in range(3):
+            e, de = q[i] - qd[i], dq[i] - dqd[i]
+            acc = -G[1, i] * de - G[0, i] * e
+            if law == 1:
+                I[i] = I[i] + e * dt
+                acc = acc - G[2, i] * I[i]
+            a[i] = ddqd[i] + acc
+        _mv3(M, a, Ma)
+        _mv3(C, dq, Cb)
+        for i in range(3):
+            tau[i] = Ma[i] + Cb[i] + gv[i]
+        return
+    lam = G[2] if law == 2 else G[1]
+    v = np.empty(3)
+    for i in range(3):                               # SMC feed-forward (4.41)
+        e, de = q[i] - qd[i], dq[i] - dqd[i]
+        v[i] = de + lam[i] * e
+        a[i] = ddqd[i] - lam[i] * de
+        b[i] = dqd[i] - lam[i] * e
+    _mv3(M, a, Ma)
+    _mv3(C, b, Cb)
+    if law == 2:                                     # (4.45)
+        for i in range(3):
+            sw = (1.0 if v[i] > 0 else (-1.0 if v[i] < 0 else 0.0)) if G[3, 0] > 0.5 \
+                else (2.0 / np.pi) * math.atan(v[i])
+            tau[i] = Ma[i] + Cb[i] + gv[i] - G[0, i] * v[i] - G[1, i] * sw
+        return
+    eta, gamma = G[4, 0], G[4, 1]                    # RBF-SMC (4.58)-(4.63)
+    sig = np.empty(3)
+    for j in range(3):
+        sig[j] = math.exp(-((v[j] - G[3, j]) ** 2) / G[2, j] ** 2)
+    for i in range(3):
+        h = W[i, 0] * sig[0] + W[i, 1] * sig[1] + W[i, 2] * sig[2]
+        tau[i] = (Ma[i] + Cb[i] + gv[i] - G[0, i] * v[i] - gamma * (2.0 / np.pi) * math.atan(v[i])
+                  + (1.0 + eta) * h)
+    for i in range(3):
+        for j in range(3):
+            W[i, j] = W[i, j] - eta * dt * v[i] * sig[j]
+
+
+@njit(cache=True)
+def run(p, design, model, law, G, lim, k0, k1, t, qd, dqd, ddqd, D, scale, substeps, dt, st, I, W,
+        Q, DQ, TAU, WREC):
+    """Ticks k0 ≤ k < k1; state st = [q, q̇, t_prev, first] carried between calls.
+
+    Returns (code, tick, a, b, P (3,), has P): code OK or the refusal at ``tick`` with its figures.
+    lim = [max_cond_active, max_cond_passive, has torque limit, τ_max (3)].
+    """
+    q = st[0:3].copy()
+    dq = st[3:6].copy()
+    tau = np.empty(3)
+    tsat = np.empty(3)
+    P = np.zeros(3)
+    n = t.shape[0]
+    max_cond = max(lim[0], lim[1])
+    h = dt / substeps
+    for k in range(k0, k1):
+        tk = t[k]
+        dtc = 0.0 if st[7] > 0.5 else tk - st[6]
+        st[6], st[7] = tk, 0.0
+        M, C, gv, _, s, _, ok, ca, cp = compiled.kernel(p, design, q, dq)
+        if not (ok and ca <= lim[0] and cp <= lim[1]):
+            if ok:
+                P[:] = s[s.shape[0] - 3:]
+            return DESIGN_SINGULAR, k, ca, cp, P, 1.0 if ok else 0.0
+        _law(law, G, M, C, gv, q, dq, qd[k], dqd[k], ddqd[k], dtc, I, W, tau)
+        if not math.isfinite(tau[0] + tau[1] + tau[2]):
+            return TORQUE_NONFINITE, k, 0.0, 0.0, P, 0.0
+        for i in range(3):
+            tsat[i] = min(max(tau[i], -lim[3 + i]), lim[3 + i]) if lim[2] > 0.5 else tau[i]
+            Q[k, i], DQ[k, i], TAU[k, i] = q[i], dq[i], tsat[i]
+        WREC[k] = W
+        if k + 1 < n:
+            tt = tk
+            for j in range(substeps):
+                q, dq, worst = compiled.rk4_step(p, model, q, dq, tsat, scale, D[k, j], h)
+                if not worst <= max_cond:
+                    return PLANT_SINGULAR, k, tt + h, worst, P, 0.0
+                tt = tt + h
+                if not math.isfinite(q[0] + q[1] + q[2] + dq[0] + dq[1] + dq[2]):
+                    return PLANT_NONFINITE, k, tt, 0.0, P, 0.0
+    st[0:3], st[3:6] = q, dq
+    return OK, k1, 0.0, 0.0, P, 0.0
+
+
+def _disturbance(plant, t, dt):
+    """d at the RK4 stage times of every tick, in the plant's layout: (n, substeps, 3, n_s).
+
+    The same times as ``Plant._rk4_compiled`` (t + c h, t advanced by h per substep), the same
+    layout as ``Plant._disturbance_rows``; d is called directly (its shape checked once).
+    """
+    n, m = t.size, plant.substeps
+    D = np.zeros((n, m, 3, plant._n))
+    if plant.disturbance is None or n < 2:
+        return D
+    plant._disturbance_rows(float(t[0]), 1)          # the shape check and its refusal
+    cols = np.r_[0:3, 9:12] if plant.model == 2 else np.arange(12)
+    d = plant.disturbance
+    h = dt / m
+    rows = np.empty((n - 1, m, 3, 12))
+    for k in range(n - 1):
+        tt = t[k]
+        for j in range(m):
+            rows[k, j, 0], rows[k, j, 1], rows[k, j, 2] = d(tt), d(tt + 0.5 * h), d(tt + h)
+            tt = tt + h
+    D[:-1] = rows[..., cols]
+    return D
+
+
+def _refuse(desc, plant, code, k, a, b, P, has_P):
+    if code == DESIGN_SINGULAR:
+        raise SingularityError("measured configuration is singular or near-singular "
+                               f"(conditioning {a:.3g} active, {b:.3g} passive); "
+                               "no torque can be computed", None, P.copy() if has_P else None)
+    if code == TORQUE_NONFINITE:
+        raise SingularityError("controller produced a non-finite torque")
+    if code == PLANT_SINGULAR:
+        plant._refuse(a, 0, 1, b)
+    raise SingularityError(f"the plant state became non-finite at t = {a:.6g} s "
+                           "(it passed through a singular configuration)")
+
+
+def run_ticks(desc, controller, plant, t, qd, dqd, ddqd, q0, progress=None):
+    """The tick loop of ``simulate`` for one robot: (Q, DQ, TAU, W or None), each (n, ...)."""
+    n = t.size
+    dt = float(t[1] - t[0]) if n > 1 else 1.0
+    lim = np.zeros(6)
+    lim[0], lim[1] = desc.max_cond_active, desc.max_cond_passive
+    if plant.torque_limit is not None:
+        lim[2], lim[3:6] = 1.0, plant.torque_limit
+    D = _disturbance(plant, t, dt)
+    st = np.zeros(8)
+    st[0:3], st[7] = q0, 1.0
+    I = np.zeros(3)
+    W = np.zeros((3, 3))
+    Q, DQ, TAU, WREC = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
+    controller.reset()
+    p = compiled.packed(desc)
+    G = _gains(controller)
+    law = LAWS[controller.name]
+    qd, dqd, ddqd = (np.ascontiguousarray(a, dtype=float) for a in (qd, dqd, ddqd))
+    step = n if progress is None else BLOCK
+    for k0 in range(0, n, step):
+        k1 = min(n, k0 + step)
+        code, k, a, b, P, has_P = run(p, controller.design_model, plant.model, law, G, lim, k0, k1, t, qd, dqd,
+                                      ddqd, D, float(plant.scale), plant.substeps, dt, st, I, W, Q, DQ, TAU, WREC)
+        if code != OK:
+            _sync(controller, law, st, I, W)
+            _refuse(desc, plant, code, k, a, b, P, has_P)
+        if progress is not None:
+            progress(k1 / n)
+    _sync(controller, law, st, I, W)
+    return Q, DQ, TAU, (WREC if law == 3 else None)
+
+
+def _sync(controller, law, st, I, W):
+    """Leave the controller object as the Python loop would (clock, integral, weights)."""
+    controller._t_prev = None if st[7] > 0.5 else float(st[6])
+    if law == 1:
+        controller._state["integral"] = I[None].copy()
+    if law == 3:
+        controller._state["W"] = W[None].copy()
+
+
+def simulate_ticks(desc, controller, plant, t, qd, dqd, ddqd, Pd, q0, progress=None):
+    """``closed_loop.simulate`` from its set-up on: the compiled ticks, then the same record."""
+    import time
+
+    from .closed_loop import SimulationResult
+    from .plant import PlantState
+    wall0 = time.perf_counter()
+    Q, DQ, TAU, W = run_ticks(desc, controller, plant, t, qd, dqd, ddqd, q0, progress)
+    wall = time.perf_counter() - wall0
+    S, DS = plant.observe(PlantState(0.0, Q, DQ), batched=True)
+    rf, rv = plant.residuals(S, DS)
+    return SimulationResult(t, Q, DQ, qd, dqd, S[:, -3:], Pd, TAU, rf, rv, W, wall,
+                            controller.name, controller.design_model)
