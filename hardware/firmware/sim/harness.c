@@ -1,0 +1,482 @@
+/* delta-sim: the Main-board firmware on a simulated ATmega2560 (simavr).
+ *
+ *   delta-sim FIRMWARE.elf [--log EDGES.txt] [--stats STATS.json]
+ *             [--error-rate P] [--drop-rate P] [--seed N]
+ *             [--estop-at SECONDS] [--estop-for SECONDS] [--clock-start TICKS]
+ *             [--fast] [--duration SECONDS]
+ *
+ * UART0 is bridged to a fresh pseudo-terminal at the real byte rate
+ * (115200 baud, 10 bits a byte, both directions); its path is the first line
+ * on stdout, as JSON: {"port": "/dev/pts/N", ...}.  Every STEP, DIR and
+ * ENABLE edge (and the estop input) goes to the edge log with its CPU cycle
+ * (the test oracle: it never crosses the link).  Simulated time is locked to
+ * wall time (never ahead of it), so the link and the board clock run as on
+ * the real board; --fast drops the lock (benchmarks without a host).
+ * SIGINT/SIGTERM flush the log and exit 0.  SIGUSR1 asserts the estop input,
+ * SIGUSR2 releases it; stdin lines "estop 1" / "estop 0" do the same.
+ *
+ * Edge log, one event a line ("#" lines are comments):
+ *   C <axis> <cycle>                timer of the axis started: tick 0 at that cycle
+ *   S <axis> <level> <tick> <cycle>  STEP edge; tick = (cycle - C) / 8, exact for
+ *                                    output-compare edges (cycle - C - 8 tick < 8)
+ *   D <axis> <level> <tick> <cycle>  DIR;  E ... ENABLE;  X - <level> <tick> <cycle> estop input
+ * Ticks count from the board's clock start (add --clock-start for the board's
+ * 32-bit clock, which wraps).
+ */
+#define _GNU_SOURCE
+#include <errno.h>
+#include <fcntl.h>
+#include <inttypes.h>
+#include <pty.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <termios.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "sim_avr.h"
+#include "sim_elf.h"
+#include "sim_irq.h"
+#include "sim_interrupts.h"
+#include "sim_cycle_timers.h"
+#include "avr_ioport.h"
+#include "avr_uart.h"
+#include "avr_eeprom.h"
+
+#define F_CPU 16000000ULL
+#define PRESCALE 8
+#define BAUD 115200.0
+#define POLL_CYCLES 16000            /* 1 ms: pty, stdin, wall-clock lock */
+#define NVEC 64
+
+static volatile sig_atomic_t stop_flag, estop_request = -1;
+
+struct wire {                        /* one direction of the link, with fault injection */
+    double error_rate, drop_rate;
+    uint64_t rng;
+    uint64_t corrupted, dropped, bytes;
+};
+
+static struct {
+    avr_t *avr;
+    int master;
+    FILE *log;
+    uint64_t c0[3];                  /* cycle of tick 0 of each axis timer */
+    int started[3];
+    int level[16];
+    uint8_t rxq[8192];
+    size_t rxn, rxi;
+    uint8_t txq[4096];
+    size_t txn;
+    struct wire up, down;            /* host -> board, board -> host */
+    uint64_t next_rx;
+    int fast;
+    struct timespec wall0;
+    uint64_t cyc0;
+    double estop_at, estop_for;
+    int estop_level;
+    avr_irq_t *estop_irq;
+    uint64_t clock_start;
+    /* interrupt profile */
+    uint64_t vec_cycles[NVEC], vec_count[NVEC], vec_start[NVEC];
+    double duration;
+} H;
+
+enum { PIN_STEP = 0, PIN_DIR = 3, PIN_EN = 6, PIN_ESTOP = 9 };
+
+static uint64_t rnd(uint64_t *s)     /* xorshift64* */
+{
+    *s ^= *s >> 12;
+    *s ^= *s << 25;
+    *s ^= *s >> 27;
+    return *s * 2685821657736338717ULL;
+}
+
+static double unit(uint64_t *s) { return (rnd(s) >> 11) * (1.0 / 9007199254740992.0); }
+
+/* apply the link faults to one byte; returns -1 when it is dropped */
+static int wire_pass(struct wire *w, uint8_t b)
+{
+    w->bytes++;
+    if (w->drop_rate > 0 && unit(&w->rng) < w->drop_rate) {
+        w->dropped++;
+        return -1;
+    }
+    if (w->error_rate > 0 && unit(&w->rng) < w->error_rate) {
+        w->corrupted++;
+        b ^= 1u << (rnd(&w->rng) % 8);
+    }
+    return b;
+}
+
+static uint64_t tick_of(int axis, uint64_t cycle)
+{
+    if (!H.started[axis])
+        return 0;
+    return (cycle - H.c0[axis]) / PRESCALE;
+}
+
+static void pin_changed(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    int id = (int)(intptr_t)param;
+    int v = value & 1;
+    if (H.level[id] == v)
+        return;                      /* simavr notifies twice per timer edge */
+    H.level[id] = v;
+    if (!H.log)
+        return;
+    uint64_t c = H.avr->cycle;
+    static const char kind[] = "SSSDDDEEEX";
+    int axis = id < PIN_ESTOP ? id % 3 : -1;
+    int clk = axis < 0 ? 0 : (id < PIN_DIR ? axis : 0);
+    if (axis >= 0)
+        fprintf(H.log, "%c %d %d %" PRIu64 " %" PRIu64 "\n", kind[id], axis, v, tick_of(clk, c), c);
+    else
+        fprintf(H.log, "X - %d %" PRIu64 " %" PRIu64 "\n", v, tick_of(0, c), c);
+}
+
+/* TCCRnB writes: the cycle a timer starts is its tick 0 */
+static void tccrb_write(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
+{
+    int axis = (int)(intptr_t)param;
+    if ((v & 7) && !H.started[axis]) {
+        H.started[axis] = 1;
+        H.c0[axis] = avr->cycle;
+        if (H.log)
+            fprintf(H.log, "C %d %" PRIu64 "\n", axis, avr->cycle);
+    }
+}
+
+static void uart_out(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    int b = wire_pass(&H.down, (uint8_t)value);
+    if (b < 0)
+        return;
+    if (H.txn == sizeof H.txq) {     /* host not reading: drop like a UART would overrun */
+        H.down.dropped++;
+        return;
+    }
+    H.txq[H.txn++] = (uint8_t)b;
+}
+
+static void flush_tx(void)
+{
+    size_t off = 0;
+    while (off < H.txn) {
+        ssize_t n = write(H.master, H.txq + off, H.txn - off);
+        if (n <= 0)
+            break;                   /* nobody has the slave open: discard */
+        off += n;
+    }
+    H.txn = 0;
+}
+
+static void set_estop(int asserted)
+{
+    H.estop_level = asserted;
+    avr_raise_irq(H.estop_irq, asserted ? 0 : 1);
+}
+
+static double wall_now(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (t.tv_sec - H.wall0.tv_sec) + (t.tv_nsec - H.wall0.tv_nsec) * 1e-9;
+}
+
+/* never let simulated time run ahead of wall time */
+static void lock_to_wall(uint64_t cycle)
+{
+    if (H.fast)
+        return;
+    double ahead = (double)(cycle - H.cyc0) / F_CPU - wall_now();
+    if (ahead > 0.0002) {
+        struct timespec d = {(time_t)ahead, (long)((ahead - (time_t)ahead) * 1e9)};
+        nanosleep(&d, 0);
+    }
+}
+
+static void sleep_cb(avr_t *avr, avr_cycle_count_t how_long) { lock_to_wall(avr->cycle + how_long); }
+
+static void read_stdin(void)
+{
+    static char line[256];
+    static size_t n;
+    char buf[256];
+    ssize_t r = read(0, buf, sizeof buf);
+    for (ssize_t i = 0; i < r; i++) {
+        if (buf[i] != '\n') {
+            if (n < sizeof line - 1)
+                line[n++] = buf[i];
+            continue;
+        }
+        line[n] = 0;
+        n = 0;
+        if (!strcmp(line, "estop 1"))
+            estop_request = 1;
+        else if (!strcmp(line, "estop 0"))
+            estop_request = 0;
+        else if (!strcmp(line, "quit"))
+            stop_flag = 1;
+    }
+}
+
+/* host -> board: one byte per byte time at the real baud rate */
+static avr_cycle_count_t rx_pump(struct avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    avr_irq_t *in = (avr_irq_t *)param;
+    while (H.rxi < H.rxn) {
+        int b = wire_pass(&H.up, H.rxq[H.rxi++]);
+        if (b >= 0) {
+            avr_raise_irq(in, (uint8_t)b);
+            return when + (avr_cycle_count_t)(F_CPU * 10 / BAUD);
+        }
+    }
+    H.rxi = H.rxn = 0;
+    return 0;                        /* the poll restarts it */
+}
+
+static avr_cycle_count_t poll_cb(struct avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    avr_irq_t *in = (avr_irq_t *)param;
+    if (H.rxi == H.rxn) {
+        ssize_t n = read(H.master, H.rxq, sizeof H.rxq);
+        if (n > 0) {
+            H.rxi = 0;
+            H.rxn = n;
+            avr_cycle_timer_register(avr, 1, rx_pump, in);
+        }
+    }
+    flush_tx();
+    read_stdin();
+    double t = (double)avr->cycle / F_CPU;
+    if (H.estop_at >= 0 && t >= H.estop_at) {
+        set_estop(1);
+        H.estop_at = -1;
+        if (H.estop_for > 0)
+            H.estop_for = t + H.estop_for;
+    } else if (H.estop_for > 0 && H.estop_at < 0 && H.estop_level && t >= H.estop_for) {
+        set_estop(0);
+        H.estop_for = 0;
+    }
+    if (estop_request >= 0) {
+        set_estop(estop_request);
+        estop_request = -1;
+    }
+    if (H.duration > 0 && t >= H.duration)
+        stop_flag = 1;
+    lock_to_wall(avr->cycle);
+    return when + POLL_CYCLES;
+}
+
+static void vec_running(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    int v = (int)(intptr_t)param;
+    if (value)
+        H.vec_start[v] = H.avr->cycle;
+    else if (H.vec_start[v]) {
+        H.vec_cycles[v] += H.avr->cycle - H.vec_start[v];
+        H.vec_count[v]++;
+        H.vec_start[v] = 0;
+    }
+}
+
+static void on_signal(int s)
+{
+    if (s == SIGUSR1)
+        estop_request = 1;
+    else if (s == SIGUSR2)
+        estop_request = 0;
+    else
+        stop_flag = 1;
+}
+
+static void quiet_logger(avr_t *avr, const int level, const char *fmt, va_list ap)
+{
+    if (level <= LOG_WARNING) {
+        fprintf(stderr, "simavr: ");
+        vfprintf(stderr, fmt, ap);
+    }
+}
+
+static void write_stats(const char *path)
+{
+    FILE *f = fopen(path, "w");
+    if (!f)
+        return;
+    fprintf(f, "{\"cycles\": %" PRIu64 ", \"f_cpu\": %llu, \"sim_s\": %.6f,\n", H.avr->cycle, F_CPU,
+            (double)H.avr->cycle / F_CPU);
+    fprintf(f, " \"link\": {\"to_board\": {\"bytes\": %" PRIu64 ", \"corrupted\": %" PRIu64 ", \"dropped\": %" PRIu64 "},"
+               " \"to_host\": {\"bytes\": %" PRIu64 ", \"corrupted\": %" PRIu64 ", \"dropped\": %" PRIu64 "}},\n",
+            H.up.bytes, H.up.corrupted, H.up.dropped, H.down.bytes, H.down.corrupted, H.down.dropped);
+    fprintf(f, " \"vectors\": {");
+    int first = 1;
+    for (int v = 0; v < NVEC; v++)
+        if (H.vec_count[v]) {
+            fprintf(f, "%s\"%d\": {\"count\": %" PRIu64 ", \"cycles\": %" PRIu64 "}", first ? "" : ", ", v,
+                    H.vec_count[v], H.vec_cycles[v]);
+            first = 0;
+        }
+    fprintf(f, "}}\n");
+    fclose(f);
+}
+
+static void usage(void)
+{
+    fprintf(stderr, "usage: delta-sim FIRMWARE.elf [--log FILE] [--stats FILE] [--error-rate P] "
+                    "[--drop-rate P] [--seed N] [--estop-at S] [--estop-for S] [--clock-start TICKS] "
+                    "[--fast] [--duration S]\n");
+    exit(2);
+}
+
+int main(int argc, char **argv)
+{
+    const char *elf = 0, *log_path = 0, *stats_path = 0;
+    uint64_t seed = 1;
+    H.estop_at = -1;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        const char *v = i + 1 < argc ? argv[i + 1] : 0;
+        if (!strcmp(a, "--fast")) { H.fast = 1; continue; }
+        if (a[0] != '-') { elf = a; continue; }
+        if (!v) usage();
+        i++;
+        if (!strcmp(a, "--log")) log_path = v;
+        else if (!strcmp(a, "--stats")) stats_path = v;
+        else if (!strcmp(a, "--error-rate")) H.up.error_rate = H.down.error_rate = atof(v);
+        else if (!strcmp(a, "--drop-rate")) H.up.drop_rate = H.down.drop_rate = atof(v);
+        else if (!strcmp(a, "--seed")) seed = strtoull(v, 0, 0);
+        else if (!strcmp(a, "--estop-at")) H.estop_at = atof(v);
+        else if (!strcmp(a, "--estop-for")) H.estop_for = atof(v);
+        else if (!strcmp(a, "--clock-start")) H.clock_start = strtoull(v, 0, 0);
+        else if (!strcmp(a, "--duration")) H.duration = atof(v);
+        else usage();
+    }
+    if (!elf)
+        usage();
+    if (H.up.error_rate < 0 || H.up.error_rate >= 1 || H.up.drop_rate < 0 || H.up.drop_rate >= 1) {
+        fprintf(stderr, "delta-sim: --error-rate and --drop-rate must be in [0, 1)\n");
+        return 2;
+    }
+    if (H.clock_start & 0xFFFF || H.clock_start >> 32) {
+        fprintf(stderr, "delta-sim: --clock-start must be a multiple of 65536 below 2^32\n");
+        return 2;
+    }
+    H.up.rng = 0x9E3779B97F4A7C15ULL ^ (2 * seed + 1);
+    H.down.rng = 0xD1B54A32D192ED03ULL ^ (2 * seed + 2);
+    avr_global_logger_set(quiet_logger);
+
+    elf_firmware_t fw;
+    memset(&fw, 0, sizeof fw);
+    if (elf_read_firmware(elf, &fw)) {
+        fprintf(stderr, "delta-sim: cannot read %s\n", elf);
+        return 1;
+    }
+    if (!fw.mmcu[0] || !fw.frequency) {
+        strcpy(fw.mmcu, "atmega2560");
+        fw.frequency = F_CPU;
+    }
+    avr_t *avr = avr_make_mcu_by_name(fw.mmcu);
+    if (!avr) {
+        fprintf(stderr, "delta-sim: simavr has no core %s\n", fw.mmcu);
+        return 1;
+    }
+    avr_init(avr);
+    avr->log = LOG_WARNING;
+    avr_load_firmware(avr, &fw);
+    avr->frequency = F_CPU;
+    avr->sleep = sleep_cb;
+    H.avr = avr;
+
+    if (H.clock_start) {             /* the firmware reads "CK" + the clock's high half at boot */
+        uint8_t ee[4] = {'C', 'K', (uint8_t)(H.clock_start >> 16), (uint8_t)(H.clock_start >> 24)};
+        avr_eeprom_desc_t d = {.ee = ee, .offset = 0, .size = 4};
+        avr_ioctl(avr, AVR_IOCTL_EEPROM_SET, &d);
+    }
+
+    if (log_path) {
+        H.log = fopen(log_path, "w");
+        if (!H.log) {
+            fprintf(stderr, "delta-sim: cannot write %s: %s\n", log_path, strerror(errno));
+            return 1;
+        }
+        setvbuf(H.log, 0, _IOFBF, 1 << 20);
+        fprintf(H.log, "# delta-sim edge log 1: f_cpu %llu prescaler %d clock_start %" PRIu64 "\n", F_CPU,
+                PRESCALE, H.clock_start);
+    }
+
+    /* pins: STEP (timer outputs), DIR, ENABLE, estop */
+    static const struct { char port; int bit; } pins[10] = {
+        {'B', 5}, {'E', 3}, {'H', 3}, {'A', 0}, {'A', 1}, {'A', 2}, {'C', 0}, {'C', 1}, {'C', 2}, {'E', 4}};
+    for (int i = 0; i < 10; i++) {
+        avr_irq_t *irq = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(pins[i].port), pins[i].bit);
+        avr_irq_register_notify(irq, pin_changed, (void *)(intptr_t)i);
+    }
+    H.estop_irq = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('E'), 4);
+    H.level[PIN_ESTOP] = 1;
+    avr_raise_irq(H.estop_irq, 1);   /* released: the pull-up holds it high */
+    avr_register_io_write(avr, 0x81, tccrb_write, (void *)0);   /* TCCR1B */
+    avr_register_io_write(avr, 0x91, tccrb_write, (void *)1);   /* TCCR3B */
+    avr_register_io_write(avr, 0xA1, tccrb_write, (void *)2);   /* TCCR4B */
+    for (int v = 1; v < NVEC; v++) {
+        avr_irq_t *irq = avr_get_interrupt_irq(avr, v);
+        if (irq)
+            avr_irq_register_notify(irq + AVR_INT_IRQ_RUNNING, vec_running, (void *)(intptr_t)v);
+    }
+
+    /* UART0 <-> pty */
+    uint32_t flags = 0;
+    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
+    flags &= ~(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
+    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+    avr_irq_t *uirq_in = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+    avr_irq_t *uirq_out = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT);
+    avr_irq_register_notify(uirq_out, uart_out, 0);
+    int slave;
+    char name[256];
+    if (openpty(&H.master, &slave, name, 0, 0) < 0) {
+        perror("delta-sim: openpty");
+        return 1;
+    }
+    struct termios t;
+    tcgetattr(slave, &t);
+    cfmakeraw(&t);
+    tcsetattr(slave, TCSANOW, &t);
+    fcntl(H.master, F_SETFL, fcntl(H.master, F_GETFL) | O_NONBLOCK);
+    fcntl(0, F_SETFL, fcntl(0, F_GETFL) | O_NONBLOCK);
+    /* keep `slave` open: the master then never reads EIO between host connections */
+
+    avr_cycle_timer_register(avr, POLL_CYCLES, poll_cb, uirq_in);
+
+    signal(SIGINT, on_signal);
+    signal(SIGTERM, on_signal);
+    signal(SIGUSR1, on_signal);
+    signal(SIGUSR2, on_signal);
+    signal(SIGPIPE, SIG_IGN);
+
+    /* boot (the firmware enables its UART within a few ms) before the host may talk */
+    clock_gettime(CLOCK_MONOTONIC, &H.wall0);
+    H.cyc0 = avr->cycle;
+    int state = cpu_Running;
+    while (avr->cycle < F_CPU / 50 && state != cpu_Done && state != cpu_Crashed)
+        state = avr_run(avr);
+
+    printf("{\"port\": \"%s\", \"pid\": %d, \"f_cpu\": %llu, \"clock_hz\": %llu, \"clock_start\": %" PRIu64 "}\n",
+           name, (int)getpid(), F_CPU, F_CPU / PRESCALE, H.clock_start);
+    fflush(stdout);
+
+    while (!stop_flag && state != cpu_Done && state != cpu_Crashed)
+        state = avr_run(avr);
+    if (H.log)
+        fclose(H.log);
+    if (stats_path)
+        write_stats(stats_path);
+    if (state == cpu_Crashed) {
+        fprintf(stderr, "delta-sim: the firmware crashed at cycle %" PRIu64 "\n", avr->cycle);
+        return 1;
+    }
+    return 0;
+}

@@ -1,0 +1,52 @@
+/* The board interface: everything the portable firmware needs from a chip.
+ *
+ * Porting to another MCU (STM32, RP2040, ...) is one new board_<chip>.c that
+ * implements these functions and, for each axis, a step interrupt that
+ * follows the contract in stepper_rt.h (the output-compare unit raises STEP at
+ * the tick `next`; the interrupt then ends the pulse and programs the next
+ * rising edge from stepper_rt_after_step()).
+ */
+#ifndef BOARD_H
+#define BOARD_H
+#include <stdint.h>
+
+/* board clock: 32-bit, wrapping, BOARD_CLOCK_HZ ticks per second */
+#define BOARD_CLOCK_HZ 2000000UL
+
+void board_init(void);
+uint32_t board_clock(void);          /* current tick */
+uint32_t board_millis(void);         /* free-running millisecond counter */
+
+/* critical sections (the step interrupts share the run state) */
+typedef uint8_t irqstate_t;
+irqstate_t board_irq_save(void);
+void board_irq_restore(irqstate_t s);
+
+/* UART to the host */
+int16_t board_uart_get(void);        /* next received byte or -1 */
+void board_uart_put(uint8_t b);      /* queue a byte (waits while the buffer is full) */
+uint32_t board_uart_overruns(void);  /* received bytes lost to a full buffer */
+
+/* drivers */
+void board_enable(uint8_t axis, uint8_t on);
+void board_dir(uint8_t axis, uint8_t negative);   /* DIR pin level (polarity applied by caller) */
+
+/* step timing: start stepping an idle axis whose run state (stepper_rt.h)
+ * holds the first step tick in `next`; the caller has checked that it is at
+ * least START_MARGIN_TICKS ahead.  Called with interrupts disabled. */
+void board_step_start(uint8_t axis);
+/* stop an axis at once (no further rising edge).  Returns 1 when a pulse has
+ * just risen and its interrupt is pending: that interrupt ends it and then
+ * finds the axis halted.  Called with interrupts disabled. */
+uint8_t board_step_cancel(uint8_t axis);
+
+/* emergency-stop input (1 = asserted) and its latch set by the pin interrupt */
+uint8_t board_estop_input(void);
+uint8_t board_estop_take(void);      /* 1 once after each assertion edge */
+
+void board_fault_led(uint8_t on);
+
+/* sleep until the next interrupt (UART byte, millisecond tick, steps) */
+void board_idle(void);
+
+#endif

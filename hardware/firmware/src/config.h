@@ -1,0 +1,72 @@
+/* Compile-time configuration of the Main-board firmware.
+ *
+ * Override any of these on the make command line, e.g.
+ *   make -C hardware/firmware CONFIG='-DSTEP_PULSE_TICKS=10'
+ * Times are in board ticks (BOARD_CLOCK_HZ, 2 MHz on the ATmega2560: 0.5 us).
+ */
+#ifndef CONFIG_H
+#define CONFIG_H
+
+/* STEP pulse width (high time).  The source names no driver timing; 5-phase
+ * pulse/direction drivers typically need >= 1-2 us, so 2.5 us is a safe
+ * default.  The ISR holds the pulse at least this long (longer only when
+ * another step interrupt delays it). */
+#ifndef STEP_PULSE_TICKS
+#define STEP_PULSE_TICKS 5
+#endif
+
+/* DIR set-up time before the next STEP edge (5 us default, same reasoning).
+ * DIR changes right after the falling edge of the previous pulse, so every
+ * reversal whose step spacing is at least STEP_PULSE + DIR_SETUP + the
+ * interrupt latency meets it; a segment that would reverse faster is refused
+ * with STEP_RATE. */
+#ifndef DIR_SETUP_TICKS
+#define DIR_SETUP_TICKS 10
+#endif
+
+/* Segments queued per axis (beyond the running one). */
+#ifndef QUEUE_CAPACITY
+#define QUEUE_CAPACITY 100
+#endif
+
+/* Frames the host may have in flight; the board holds WINDOW-1 ahead. */
+#ifndef WINDOW
+#define WINDOW 4
+#endif
+
+/* Replies kept for resends (>= WINDOW). */
+#ifndef REPLY_CACHE
+#define REPLY_CACHE 8
+#endif
+
+/* Step rates the board sustains (identity), measured in simavr with margin
+ * (docs/firmware.md, "Measured figures"). */
+#ifndef MAX_RATE_AXIS
+#define MAX_RATE_AXIS 40000UL
+#endif
+#ifndef MAX_RATE_TOTAL
+#define MAX_RATE_TOTAL 100000UL
+#endif
+
+/* A segment that starts an idle axis must have its first step at least this
+ * many ticks after it is processed (time to program the compare unit and set
+ * DIR); otherwise it is LATE_SEGMENT. */
+#ifndef START_MARGIN_TICKS
+#define START_MARGIN_TICKS (DIR_SETUP_TICKS + 20)
+#endif
+
+/* Default watchdog (ms) and the partial-frame timeout (ms). */
+#define WATCHDOG_MS_DEFAULT 150
+#define FRAME_TIMEOUT_MS 20
+
+/* Largest frame payload (v2). */
+#define MAX_PAYLOAD 160
+
+#define FIRMWARE_NAME "delta-hw-avr 1"
+
+/* ENABLE output level that energises a driver (1: high = energised). */
+#ifndef ENABLE_ACTIVE_HIGH
+#define ENABLE_ACTIVE_HIGH 1
+#endif
+
+#endif

@@ -1,0 +1,25 @@
+/* Main-board firmware: the PC <-> board link protocol (hardware/PROTOCOL.md)
+ * driving three STEP/DIR/ENABLE axes.  The main loop decodes frames, runs
+ * commands and polls faults; step timing is all in the board's interrupts. */
+#include "board.h"
+#include "fault.h"
+#include "frame.h"
+#include "stepper.h"
+
+int main(void)
+{
+    board_init();
+    stepper_init();
+    fault_init();
+    __asm__ __volatile__("sei");
+    for (;;) {
+        int16_t c;
+        uint32_t ms = board_millis();
+        while ((c = board_uart_get()) >= 0)
+            frame_feed((uint8_t)c, ms);
+        frame_poll(ms);
+        stepper_poll();
+        fault_poll(board_clock());
+        board_idle();
+    }
+}
