@@ -17,7 +17,7 @@ PROTOCOL := ../protocol.py
 CC       := avr-gcc
 OBJCOPY  := avr-objcopy
 SIZE     := avr-size
-CFLAGS   := -mmcu=$(MCU) -DF_CPU=$(F_CPU)UL -Os -std=gnu99 -Wall -Wextra -Wno-unused-parameter \
+CFLAGS   := -mmcu=$(MCU) -DF_CPU=$(F_CPU)UL -O2 -std=gnu99 -Wall -Wextra -Wno-unused-parameter \
             -ffunction-sections -fdata-sections -fshort-enums -I$(BUILD) -Isrc \
             -I/usr/include/simavr/avr $(CONFIG)
 LDFLAGS  := -mmcu=$(MCU) -Wl,--gc-sections -Wl,-Map,$(BUILD)/firmware.map

@@ -45,6 +45,7 @@
 #include "avr_ioport.h"
 #include "avr_uart.h"
 #include "avr_eeprom.h"
+#include "avr_timer.h"
 
 #define F_CPU 16000000ULL
 #define PRESCALE 8
@@ -138,16 +139,32 @@ static void pin_changed(struct avr_irq_t *irq, uint32_t value, void *param)
         fprintf(H.log, "X - %d %" PRIu64 " %" PRIu64 "\n", v, tick_of(0, c), c);
 }
 
-/* TCCRnB writes: the cycle a timer starts is its tick 0 */
-static void tccrb_write(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
+/* tick 0 of each step timer: the firmware starts them at boot, well within
+ * their first period, so simavr's cycle of the last overflow is the start */
+static void find_timer_starts(avr_t *avr)
+{
+    static const char names[3] = {'1', '3', '4'};
+    for (avr_io_t *io = avr->io_port; io; io = io->next) {
+        if (!io->kind || strcmp(io->kind, "timer"))
+            continue;
+        avr_timer_t *t = (avr_timer_t *)io;
+        for (int k = 0; k < 3; k++)
+            if (t->name == names[k] && t->tov_cycles) {
+                H.started[k] = 1;
+                H.c0[k] = t->tov_base % t->tov_cycles;
+                if (H.log)
+                    fprintf(H.log, "C %d %" PRIu64 "\n", k, H.c0[k]);
+            }
+    }
+}
+
+/* --trace-ocr: every OCRnA write of the step timers (debugging) */
+static void ocr_write(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
 {
     int axis = (int)(intptr_t)param;
-    if ((v & 7) && !H.started[axis]) {
-        H.started[axis] = 1;
-        H.c0[axis] = avr->cycle;
-        if (H.log)
-            fprintf(H.log, "C %d %" PRIu64 "\n", axis, avr->cycle);
-    }
+    if (H.log)
+        fprintf(H.log, "O %d %u %" PRIu64 " %" PRIu64 "\n", axis, avr->data[addr] | (avr->data[addr + 1] << 8),
+                tick_of(axis, avr->cycle), avr->cycle);
 }
 
 static void uart_out(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -284,6 +301,26 @@ static void vec_running(struct avr_irq_t *irq, uint32_t value, void *param)
     }
 }
 
+/* --profile: sample the program counter every PROFILE_CYCLES cycles */
+#define PROFILE_CYCLES 37
+static uint32_t *prof;
+static avr_cycle_count_t prof_cb(struct avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    prof[(avr->pc >> 1) & 0x1FFFF]++;
+    return when + PROFILE_CYCLES;
+}
+
+static void write_profile(const char *path)
+{
+    FILE *f = fopen(path, "w");
+    if (!f)
+        return;
+    for (uint32_t i = 0; i < 0x20000; i++)
+        if (prof[i])
+            fprintf(f, "%x %u\n", i * 2, prof[i]);
+    fclose(f);
+}
+
 static void on_signal(int s)
 {
     if (s == SIGUSR1)
@@ -334,7 +371,8 @@ static void usage(void)
 
 int main(int argc, char **argv)
 {
-    const char *elf = 0, *log_path = 0, *stats_path = 0;
+    int trace_ocr = 0;
+    const char *elf = 0, *log_path = 0, *stats_path = 0, *ram_path = 0, *prof_path = 0;
     uint64_t seed = 1;
     H.estop_at = -1;
     for (int i = 1; i < argc; i++) {
@@ -353,6 +391,9 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--estop-for")) H.estop_for = atof(v);
         else if (!strcmp(a, "--clock-start")) H.clock_start = strtoull(v, 0, 0);
         else if (!strcmp(a, "--duration")) H.duration = atof(v);
+        else if (!strcmp(a, "--dump-ram")) ram_path = v;
+        else if (!strcmp(a, "--profile")) prof_path = v;
+        else if (!strcmp(a, "--trace-ocr")) { trace_ocr = atoi(v); }
         else usage();
     }
     if (!elf)
@@ -418,9 +459,11 @@ int main(int argc, char **argv)
     H.estop_irq = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('E'), 4);
     H.level[PIN_ESTOP] = 1;
     avr_raise_irq(H.estop_irq, 1);   /* released: the pull-up holds it high */
-    avr_register_io_write(avr, 0x81, tccrb_write, (void *)0);   /* TCCR1B */
-    avr_register_io_write(avr, 0x91, tccrb_write, (void *)1);   /* TCCR3B */
-    avr_register_io_write(avr, 0xA1, tccrb_write, (void *)2);   /* TCCR4B */
+    if (trace_ocr) {
+        avr_register_io_write(avr, 0x88, ocr_write, (void *)0);   /* OCR1AL */
+        avr_register_io_write(avr, 0x98, ocr_write, (void *)1);   /* OCR3AL */
+        avr_register_io_write(avr, 0xA8, ocr_write, (void *)2);   /* OCR4AL */
+    }
     for (int v = 1; v < NVEC; v++) {
         avr_irq_t *irq = avr_get_interrupt_irq(avr, v);
         if (irq)
@@ -450,6 +493,10 @@ int main(int argc, char **argv)
     /* keep `slave` open: the master then never reads EIO between host connections */
 
     avr_cycle_timer_register(avr, POLL_CYCLES, poll_cb, uirq_in);
+    if (prof_path) {
+        prof = calloc(0x20000, sizeof *prof);
+        avr_cycle_timer_register(avr, PROFILE_CYCLES, prof_cb, 0);
+    }
 
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
@@ -464,6 +511,13 @@ int main(int argc, char **argv)
     while (avr->cycle < F_CPU / 50 && state != cpu_Done && state != cpu_Crashed)
         state = avr_run(avr);
 
+    find_timer_starts(avr);
+    for (int k = 0; k < 3; k++)
+        if (!H.started[k]) {
+            fprintf(stderr, "delta-sim: step timer %d did not start: is this the delta firmware?\n", k);
+            return 1;
+        }
+
     printf("{\"port\": \"%s\", \"pid\": %d, \"f_cpu\": %llu, \"clock_hz\": %llu, \"clock_start\": %" PRIu64 "}\n",
            name, (int)getpid(), F_CPU, F_CPU / PRESCALE, H.clock_start);
     fflush(stdout);
@@ -474,6 +528,15 @@ int main(int argc, char **argv)
         fclose(H.log);
     if (stats_path)
         write_stats(stats_path);
+    if (prof_path)
+        write_profile(prof_path);
+    if (ram_path) {                  /* debugging: the SRAM at exit (addresses as avr-nm prints them) */
+        FILE *f = fopen(ram_path, "wb");
+        if (f) {
+            fwrite(avr->data, 1, avr->ramend + 1, f);
+            fclose(f);
+        }
+    }
     if (state == cpu_Crashed) {
         fprintf(stderr, "delta-sim: the firmware crashed at cycle %" PRIu64 "\n", avr->cycle);
         return 1;

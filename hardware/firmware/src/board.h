@@ -24,7 +24,7 @@ void board_irq_restore(irqstate_t s);
 
 /* UART to the host */
 int16_t board_uart_get(void);        /* next received byte or -1 */
-void board_uart_put(uint8_t b);      /* queue a byte (waits while the buffer is full) */
+uint8_t board_uart_try_put(uint8_t b);  /* queue a byte; 0 when the buffer is full */
 uint32_t board_uart_overruns(void);  /* received bytes lost to a full buffer */
 
 /* drivers */
@@ -46,7 +46,9 @@ uint8_t board_estop_take(void);      /* 1 once after each assertion edge */
 
 void board_fault_led(uint8_t on);
 
-/* sleep until the next interrupt (UART byte, millisecond tick, steps) */
+/* sleep until there is work: a received byte, the next millisecond tick, or
+ * a wake-up from an interrupt (an axis stopped, the estop input) */
 void board_idle(void);
+uint8_t board_wake_take(void);       /* 1 once after such a wake-up */
 
 #endif

@@ -8,15 +8,15 @@
  *   FAULT LED  PB7 D13 (the on-board LED "L"; its OC0A/OC1C functions are unused)
  *   UART0      PE0/PE1 (the USB-serial bridge), 115200 8N1
  *
- * Timers 1, 3 and 4 run in normal mode at 16 MHz / 8 = 2 MHz, started
- * together (GTCCR TSM/PSRSYNC), so TCNT1 = TCNT3 = TCNT4 is the low half of
- * the board clock; Timer1 overflows count the high half.  Each STEP pin is
+ * Timers 1, 3, 4 and 5 run in normal mode at 16 MHz / 8 = 2 MHz, started
+ * together (GTCCR TSM/PSRSYNC), so TCNT1 = TCNT3 = TCNT4 = TCNT5 is the low
+ * half of the board clock.  Each STEP pin is
  * driven by its timer's output-compare unit in toggle mode: the rising edge
  * is made by the hardware on the tick the segment names (OCRnA = tick - 1
  * matches one timer clock before, the pin toggles as TCNT reaches the tick);
  * the interrupt then programs the falling edge STEP_PULSE_TICKS later, waits
- * for it and programs the next rising edge.  Timer1 channel B gives the
- * millisecond tick.
+ * for it and programs the next rising edge.  Timer5 (same clock) gives the
+ * millisecond tick and, with it, the high part of the 32-bit board clock.
  */
 #include <avr/interrupt.h>
 #include <avr/io.h>
@@ -31,28 +31,27 @@ AVR_MCU(16000000, "atmega2560");
 
 #define BAUD_UBRR 16            /* U2X: 16 MHz / (8 * (16 + 1)) = 117 647 baud (-2.1 %: the Arduino setting) */
 #define MS_TICKS 2000
-#define FAR 0x8000u             /* a rising edge further than this is reached through waits */
-#define WAIT_STEP 0x4000u
 
-static volatile uint16_t clock_hi;
+static volatile uint32_t tick_base;     /* board tick of the last millisecond compare */
 static volatile uint32_t millis;
 static volatile uint8_t rx_buf[256], tx_buf[256];
 static volatile uint8_t rx_head, rx_tail, tx_head, tx_tail;
 static volatile uint32_t rx_overruns;
 static volatile uint8_t estop_edge;
+static volatile uint8_t wake;
 
 /* ------------------------------------------------------------ clock */
 
+/* the 32-bit clock: the last millisecond tick plus the 16-bit counter since
+ * (less than 65536 ticks as long as the millisecond interrupt runs) */
 uint32_t board_clock(void)
 {
     uint8_t s = SREG;
     cli();
     uint16_t lo = TCNT1;
-    uint16_t hi = clock_hi;
-    if ((TIFR1 & _BV(TOV1)) && lo < 0x8000)
-        hi++;
+    uint32_t base = tick_base;
     SREG = s;
-    return ((uint32_t)hi << 16) | lo;
+    return base + (uint16_t)(lo - (uint16_t)base);
 }
 
 uint32_t board_millis(void)
@@ -73,11 +72,13 @@ irqstate_t board_irq_save(void)
 
 void board_irq_restore(irqstate_t s) { SREG = s; }
 
-ISR(TIMER1_OVF_vect) { clock_hi++; }
-
-ISR(TIMER1_COMPB_vect)
+/* Timer5 has the millisecond tick to itself: simavr re-arms all compares of
+ * a timer on every OCR write, and a write that coincides with another
+ * compare of the same timer can lose it; the step timers have one compare each. */
+ISR(TIMER5_COMPA_vect)
 {
-    OCR1B += MS_TICKS;
+    OCR5A += MS_TICKS;
+    tick_base += MS_TICKS;
     millis++;
 }
 
@@ -119,14 +120,15 @@ int16_t board_uart_get(void)
     return b;
 }
 
-void board_uart_put(uint8_t b)
+uint8_t board_uart_try_put(uint8_t b)
 {
     uint8_t h = tx_head;
-    while ((uint8_t)(h + 1) == tx_tail)
-        board_idle();           /* the UDRE interrupt makes room */
+    if ((uint8_t)(h + 1) == tx_tail)
+        return 0;
     tx_buf[h] = b;
     tx_head = h + 1;
     UCSR0B |= _BV(UDRIE0);
+    return 1;
 }
 
 uint32_t board_uart_overruns(void)
@@ -187,6 +189,7 @@ ISR(INT4_vect)
 {
     /* stop pulsing at once; the main loop latches the fault */
     estop_edge = 1;
+    wake = 1;
     for (uint8_t k = 0; k < 3; k++)
         board_step_cancel(k);
 }
@@ -194,77 +197,112 @@ ISR(INT4_vect)
 /* ------------------------------------------------------------ steps */
 
 #define COM_TOGGLE(N) _BV(COM##N##A0)
+#define RMASK (RING - 1)
 
-/* The step interrupt of axis K on timer N (see the file comment). */
+/* The step interrupt of axis K on timer N.  In RT_STEP mode it runs right
+ * after the rising edge the compare unit made on the tick in OCRnA + 1: it
+ * programs the falling edge (at least STEP_PULSE_TICKS after the rise), pops
+ * the next entry, waits for the falling edge and programs the next compare.
+ * An entry that is already too close is moved later and counted as late
+ * (never lost: a missed 16-bit compare would cost a whole timer period). */
+/* program compare tick `tk` (the edge at TCNT = tk + 1) at least `lead`
+ * ticks ahead; a compare the write may have missed is moved later */
+#define PROGRAM(N, tk, lead, on_late)                                           \
+    do {                                                                        \
+        uint16_t now_ = TCNT##N;                                                \
+        if ((int16_t)((tk) - now_) < (int16_t)(lead)) {                         \
+            (tk) = now_ + (lead);                                               \
+            on_late;                                                            \
+        }                                                                       \
+        OCR##N##A = (tk);                                                       \
+        now_ = TCNT##N;                                                         \
+        if ((int16_t)(now_ - (tk)) > 0 && !(TIFR##N & _BV(OCF##N##A))) {        \
+            (tk) = now_ + 3;            /* passed during the write */           \
+            OCR##N##A = (tk);                                                   \
+            on_late;                                                            \
+        }                                                                       \
+    } while (0)
+
 #define STEP_ISR(K, N)                                                          \
 ISR(TIMER##N##_COMPA_vect)                                                      \
 {                                                                               \
     struct axis_rt *a = &stepper_rt[K];                                         \
+    uint8_t t0 = a->tail, c;                                                    \
+    uint16_t tk;                                                                \
     if (a->mode == RT_WAIT) {                                                   \
-        uint32_t ref = a->wait_ref + WAIT_STEP;                                 \
-        a->wait_ref = ref;                                                      \
-        if (a->next - ref < FAR) {                                              \
-            OCR##N##A = (uint16_t)a->next - 1;                                  \
+        if (t0 == a->head)                                                      \
+            goto stop;                                                          \
+        tk = a->tick[t0];                                                       \
+        c = a->ctl[t0];                                                         \
+        a->tail = (t0 + 1) & RMASK;                                             \
+        if (!(c & CTL_WAIT)) {                                                  \
+            if (c & CTL_DIR) {                                                  \
+                if (c & CTL_DIRLVL) PORTA |= _BV(K); else PORTA &= ~_BV(K);     \
+            }                                                                   \
             TCCR##N##A = COM_TOGGLE(N);                                         \
             a->mode = RT_STEP;                                                  \
-        } else {                                                                \
-            OCR##N##A = (uint16_t)ref + (WAIT_STEP - 1);                        \
         }                                                                       \
+        tk--;                                                                   \
+        PROGRAM(N, tk, 4, if (!(c & CTL_WAIT)) a->late++);                      \
         return;                                                                 \
     }                                                                           \
-    uint32_t rise = a->next;                                                    \
-    uint16_t t = (uint16_t)rise + (STEP_PULSE_TICKS - 1);                       \
-    uint16_t now = TCNT##N;                                                     \
-    if ((int16_t)(t - now) < 3)                                                 \
-        t = now + 3;                                                            \
-    OCR##N##A = t;                                                              \
-    uint8_t r = stepper_rt_after_step(a);                                       \
+    /* the falling edge */                                                      \
+    uint16_t fall = OCR##N##A + STEP_PULSE_TICKS;                               \
+    PROGRAM(N, fall, 4, (void)0);                                               \
+    if (t0 == a->head)                                                          \
+        goto stop_after_fall;                                                   \
+    tk = a->tick[t0];                                                           \
+    c = a->ctl[t0];                                                             \
+    a->tail = (t0 + 1) & RMASK;                                                 \
     while (!(TIFR##N & _BV(OCF##N##A)))                                         \
-        ;                                                                       \
+        if ((int16_t)(TCNT##N - fall) > 1)                                      \
+            PROGRAM(N, fall, 3, (void)0);   /* never spin a timer period */     \
     TIFR##N = _BV(OCF##N##A);                                                   \
-    if (r == RT_END) {                                                          \
-        TCCR##N##A = 0;                                                         \
-        TIMSK##N &= ~_BV(OCIE##N##A);                                           \
-        a->mode = RT_IDLE;                                                      \
+    if (c) {                                                                    \
+        if (c & CTL_WAIT) {                                                     \
+            TCCR##N##A = 0;                                                     \
+            a->mode = RT_WAIT;                                                  \
+            tk--;                                                               \
+            PROGRAM(N, tk, 4, (void)0);                                         \
+            return;                                                             \
+        }                                                                       \
+        if (c & CTL_DIRLVL) PORTA |= _BV(K); else PORTA &= ~_BV(K);             \
+        tk--;                                                                   \
+        PROGRAM(N, tk, DIR_SETUP_TICKS, a->late++);                             \
         return;                                                                 \
     }                                                                           \
-    uint16_t lead = 3;                                                          \
-    if (r == RT_DIR) {                                                          \
-        if (a->flags & SEG_DIRPIN) PORTA |= _BV(K); else PORTA &= ~_BV(K);      \
-        lead = DIR_SETUP_TICKS;                                                 \
-    }                                                                           \
-    if (a->next - rise < FAR) {                                                 \
-        t = (uint16_t)a->next - 1;                                              \
-        now = TCNT##N;                                                          \
-        if ((int16_t)(t - now) < (int16_t)lead) {                               \
-            t = now + lead;                                                     \
-            a->late++;                                                          \
-        }                                                                       \
-        OCR##N##A = t;                                                          \
-    } else {                                                                    \
-        TCCR##N##A = 0;                                                         \
-        a->wait_ref = rise;                                                     \
-        a->mode = RT_WAIT;                                                      \
-        OCR##N##A = (uint16_t)rise + (WAIT_STEP - 1);                           \
-    }                                                                           \
+    tk--;                                                                       \
+    PROGRAM(N, tk, 4, a->late++);                                               \
+    return;                                                                     \
+stop_after_fall:                                                                \
+    while (!(TIFR##N & _BV(OCF##N##A)))                                         \
+        if ((int16_t)(TCNT##N - fall) > 1)                                      \
+            PROGRAM(N, fall, 3, (void)0);                                       \
+stop:                                                                           \
+    TIFR##N = _BV(OCF##N##A);                                                   \
+    TCCR##N##A = 0;                                                             \
+    TIMSK##N &= ~_BV(OCIE##N##A);                                               \
+    a->mode = RT_IDLE;                                                          \
+    a->event |= EV_EMPTY;                                                       \
+    wake = 1;                                                                   \
 }
 
 STEP_ISR(0, 1)
 STEP_ISR(1, 3)
 STEP_ISR(2, 4)
 
+/* program the first entry of an idle axis (interrupts disabled; the caller
+ * checked it is at least START_MARGIN_TICKS ahead) */
 #define START(K, N)                                                             \
     do {                                                                        \
-        if (a->next - now < FAR) {                                              \
-            OCR##N##A = (uint16_t)a->next - 1;                                  \
+        if (c & CTL_WAIT) {                                                     \
+            TCCR##N##A = 0;                                                     \
+            a->mode = RT_WAIT;                                                  \
+        } else {                                                                \
             TCCR##N##A = COM_TOGGLE(N);                                         \
             a->mode = RT_STEP;                                                  \
-        } else {                                                                \
-            TCCR##N##A = 0;                                                     \
-            a->wait_ref = now;                                                  \
-            OCR##N##A = (uint16_t)now + (WAIT_STEP - 1);                        \
-            a->mode = RT_WAIT;                                                  \
         }                                                                       \
+        OCR##N##A = tk - 1;                                                     \
         TIFR##N = _BV(OCF##N##A);                                               \
         TIMSK##N |= _BV(OCIE##N##A);                                            \
     } while (0)
@@ -272,9 +310,14 @@ STEP_ISR(2, 4)
 void board_step_start(uint8_t axis)
 {
     struct axis_rt *a = &stepper_rt[axis];
-    uint32_t now = board_clock();
-    board_dir(axis, a->flags & SEG_DIRPIN);
-    a->halt = 0;
+    uint8_t t0 = a->tail;
+    if (t0 == a->head)
+        return;
+    uint16_t tk = a->tick[t0];
+    uint8_t c = a->ctl[t0];
+    a->tail = (t0 + 1) & RMASK;
+    if (c & CTL_DIR)
+        board_dir(axis, c & CTL_DIRLVL);
     if (axis == 0)
         START(0, 1);
     else if (axis == 1)
@@ -285,14 +328,11 @@ void board_step_start(uint8_t axis)
 
 #define CANCEL(N)                                                               \
     do {                                                                        \
-        if (a->mode == RT_STEP && (TIFR##N & _BV(OCF##N##A))) {                 \
-            a->halt = 1;                                                        \
+        if (a->mode == RT_STEP && (TIFR##N & _BV(OCF##N##A)))                   \
             return 1;                                                           \
-        }                                                                       \
         TCCR##N##A = 0;                                                         \
         if (a->mode == RT_STEP && (TIFR##N & _BV(OCF##N##A))) {                 \
             TCCR##N##A = COM_TOGGLE(N); /* rose just now: the ISR ends it */    \
-            a->halt = 1;                                                        \
             return 1;                                                           \
         }                                                                       \
         TIMSK##N &= ~_BV(OCIE##N##A);                                           \
@@ -301,6 +341,7 @@ void board_step_start(uint8_t axis)
 uint8_t board_step_cancel(uint8_t axis)
 {
     struct axis_rt *a = &stepper_rt[axis];
+    a->head = a->tail;          /* a pending pulse's interrupt then finds nothing more */
     if (a->mode == RT_IDLE)
         return 0;
     if (axis == 0)
@@ -309,8 +350,10 @@ uint8_t board_step_cancel(uint8_t axis)
         CANCEL(3);
     else
         CANCEL(4);
+    /* the programmed compare never happens: un-pop it */
+    a->tail = a->head = (a->tail - 1) & RMASK;
     a->mode = RT_IDLE;
-    stepper_rt_finish(a);
+    a->event |= EV_EMPTY;
     return 0;
 }
 
@@ -318,14 +361,27 @@ uint8_t board_step_cancel(uint8_t axis)
 
 void board_idle(void)
 {
+    static uint32_t seen_ms;
     cli();
-    if (rx_head == rx_tail) {
+    while (rx_head == rx_tail && millis == seen_ms && !wake) {
         sleep_enable();
         sei();
-        sleep_cpu();
+        sleep_cpu();            /* any interrupt wakes; the step interrupts come back here */
         sleep_disable();
+        cli();
     }
+    seen_ms = millis;
     sei();
+}
+
+uint8_t board_wake_take(void)
+{
+    uint8_t s = SREG;
+    cli();
+    uint8_t w = wake;
+    wake = 0;
+    SREG = s;
+    return w;
 }
 
 void board_init(void)
@@ -357,20 +413,19 @@ void board_init(void)
 
     /* initial clock (EEPROM "CK" + high half): lets a simulation start near the wrap */
     if (eeprom_read_byte((uint8_t *)0) == 'C' && eeprom_read_byte((uint8_t *)1) == 'K')
-        clock_hi = eeprom_read_byte((uint8_t *)2) | ((uint16_t)eeprom_read_byte((uint8_t *)3) << 8);
+        tick_base = (uint32_t)(eeprom_read_byte((uint8_t *)2) | ((uint16_t)eeprom_read_byte((uint8_t *)3) << 8)) << 16;
 
-    /* timers 1, 3, 4: normal mode, clk/8, started together */
+    /* timers 1, 3, 4 (steps) and 5 (millisecond tick): normal mode, clk/8, started together */
     GTCCR = _BV(TSM) | _BV(PSRSYNC);
-    TCCR1A = TCCR3A = TCCR4A = 0;
-    TCNT1 = TCNT3 = TCNT4 = 0;
-    TIFR1 = 0xFF;
-    TIFR3 = 0xFF;
-    TIFR4 = 0xFF;
-    TIMSK1 = _BV(TOIE1) | _BV(OCIE1B);
+    TCCR1A = TCCR3A = TCCR4A = TCCR5A = 0;
+    TCNT1 = TCNT3 = TCNT4 = TCNT5 = 0;
+    TIFR1 = TIFR3 = TIFR4 = TIFR5 = 0xFF;
     TCCR1B = _BV(CS11);
     TCCR3B = _BV(CS31);
     TCCR4B = _BV(CS41);
+    TCCR5B = _BV(CS51);
     GTCCR = 0;
-    OCR1B = MS_TICKS - 1;
+    OCR5A = MS_TICKS - 1;
+    TIMSK5 = _BV(OCIE5A);
     set_sleep_mode(SLEEP_MODE_IDLE);
 }

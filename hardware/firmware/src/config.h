@@ -26,7 +26,7 @@
 
 /* Segments queued per axis (beyond the running one). */
 #ifndef QUEUE_CAPACITY
-#define QUEUE_CAPACITY 100
+#define QUEUE_CAPACITY 64
 #endif
 
 /* Frames the host may have in flight; the board holds WINDOW-1 ahead. */
@@ -36,7 +36,7 @@
 
 /* Replies kept for resends (>= WINDOW). */
 #ifndef REPLY_CACHE
-#define REPLY_CACHE 8
+#define REPLY_CACHE 6
 #endif
 
 /* Step rates the board sustains (identity), measured in simavr with margin

@@ -86,9 +86,11 @@ static int8_t check_payload(const struct msgdef *d, const uint8_t *p, uint8_t le
     if (get_fields(d->kinds, nfix, p, len, &pos, v))
         return -1;
     if (d->group >= 0)
-        while (pos < len)
+        while (pos < len) {
+            stepper_fill();
             if (get_fields(d->kinds + nfix, nk - nfix, p, len, &pos, 0))
                 return -1;
+        }
     return pos == len ? 0 : -1;
 }
 
@@ -321,6 +323,7 @@ static uint8_t cmd_queue_steps(struct reply *r, const uint8_t *p, uint8_t len, u
     }
     pos = 0;
     while (pos < len) {
+        stepper_fill();         /* a long frame must not starve the step rings */
         get_fields(kinds, MSG_QUEUE_STEPS_NFIELDS, p, len, &pos, v);
         uint8_t h = v[F_QUEUE_STEPS_HEAD], k = h & 3;
         if (!axis_cfg[k].armed)     /* a final segment came earlier in this frame */

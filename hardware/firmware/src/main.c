@@ -12,14 +12,19 @@ int main(void)
     stepper_init();
     fault_init();
     __asm__ __volatile__("sei");
+    uint32_t ms = board_millis() - 1;
     for (;;) {
         int16_t c;
-        uint32_t ms = board_millis();
         while ((c = board_uart_get()) >= 0)
             frame_feed((uint8_t)c, ms);
-        frame_poll(ms);
-        stepper_poll();
-        fault_poll(board_clock());
+        /* the periodic work once a millisecond (or when an interrupt asks) */
+        uint32_t now_ms = board_millis();
+        if (now_ms != ms || board_wake_take()) {
+            ms = now_ms;
+            frame_poll(ms);
+            stepper_poll();
+            fault_poll(board_clock());
+        }
         board_idle();
     }
 }

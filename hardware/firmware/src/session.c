@@ -10,6 +10,7 @@
 #include "frame.h"
 #include "msgtable.h"
 #include "session.h"
+#include "stepper.h"
 
 struct held {
     uint8_t valid, seq, type, len;
@@ -31,8 +32,13 @@ uint32_t session_resent(void) { return resent; }
 
 static void send(const uint8_t *b, uint8_t n)
 {
-    while (n--)
-        board_uart_put(*b++);
+    while (n--) {
+        while (!board_uart_try_put(*b)) {
+            stepper_fill();     /* the UART drains at 11.5 kB/s: keep the steps fed meanwhile */
+            board_idle();
+        }
+        b++;
+    }
 }
 
 /* encode a frame into out (>= len + 6 bytes); returns its length */

@@ -1,5 +1,6 @@
-/* Segment queues and step timing, main-loop side (the interrupt side is
- * stepper_rt.h + the board file). */
+/* Segment queues and step timing, main-loop side: range/rate/limit checks,
+ * expanding segments into the step rings (stepper_rt.h) that the board's
+ * interrupts execute, position/done accounting, arming and stopping. */
 #ifndef STEPPER_H
 #define STEPPER_H
 #include <stdint.h>
@@ -12,7 +13,7 @@ struct axis_cfg {
     uint32_t steps_per_rev, transmission_micro;
     int32_t min_steps, max_steps;
     uint32_t max_rate_hz, max_accel;
-    uint32_t min_spacing;       /* ticks, PROTOCOL.md pulse-spacing rule */
+    uint32_t min_spacing;       /* ticks, the pulse-spacing rule */
     int32_t planned;            /* position after everything queued */
     uint32_t tail_tick;         /* tick of the last queued step (or the anchor) */
     uint8_t tail_is_step;
@@ -30,18 +31,18 @@ uint16_t stepper_depth(uint8_t k);      /* queued + running */
 uint16_t stepper_queued(uint8_t k);     /* queued, not running */
 void stepper_set_position(uint8_t k, int32_t p);
 
+uint8_t stepper_segment_valid(uint64_t count, uint64_t interval, int64_t add);
 /* one segment of queue_steps: 0 when queued, else the Fault code */
 uint8_t stepper_segment(uint8_t k, uint8_t neg, uint8_t final, uint16_t count,
                         uint64_t interval, int64_t add, uint32_t now);
-/* the range rule of a segment (count, interval, add) */
-uint8_t stepper_segment_valid(uint64_t count, uint64_t interval, int64_t add);
 
 void stepper_arm(uint32_t clock);       /* move_start */
-void stepper_decelerate(void);          /* stop and every fault but ESTOP */
+void stepper_decelerate(void);          /* stop, and every fault but ESTOP */
 void stepper_halt(void);                /* ESTOP: pulses stop at once */
-void stepper_poll(void);                /* interrupt events -> flags and faults */
-uint8_t stepper_any_stopping(void);     /* some axis ramps down (watchdog exempt) */
-uint8_t stepper_stopping_active(void);  /* STOPPING flag */
+void stepper_poll(void);                /* accounting, ring refill, events -> faults */
+void stepper_fill(void);                /* keep the step rings full (cheap; call often) */
+uint8_t stepper_any_stopping(void);
+uint8_t stepper_stopping_active(void);
 uint32_t stepper_late(void);            /* edges not placed on their tick (diagnostic) */
 
 #endif
