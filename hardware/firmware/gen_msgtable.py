@@ -95,7 +95,7 @@ def render(env, formats):
             "const struct msgdef MSGTABLE[MSG_COUNT] = {"] + rows + ["};", "#else",
             "extern const struct msgdef MSGTABLE[MSG_COUNT];", "#endif", "",
             "/* names, for host-side checks only (they would cost the AVR's RAM) */",
-            "#ifdef MSGTABLE_NAMES",
+            "#ifdef MSGTABLE_WITH_NAMES",
             "static const struct { const char *name; const char *names; } MSGTABLE_NAMES[MSG_COUNT] = {"] \
         + name_rows + ["};", "#endif", "", "#endif", ""]
     return "\n".join(out)

@@ -191,9 +191,13 @@ static void flush_tx(void)
     H.txn = 0;
 }
 
+/* the estop input is driven as an external level: simavr re-applies the
+ * internal pull-up on every PORTE write (STEP2 is PE3) unless told so */
 static void set_estop(int asserted)
 {
     H.estop_level = asserted;
+    avr_ioport_external_t ext = {.name = 'E', .mask = 1 << 4, .value = asserted ? 0 : 1 << 4};
+    avr_ioctl(H.avr, AVR_IOCTL_IOPORT_SET_EXTERNAL('E'), &ext);
     avr_raise_irq(H.estop_irq, asserted ? 0 : 1);
 }
 
@@ -458,7 +462,7 @@ int main(int argc, char **argv)
     }
     H.estop_irq = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('E'), 4);
     H.level[PIN_ESTOP] = 1;
-    avr_raise_irq(H.estop_irq, 1);   /* released: the pull-up holds it high */
+    set_estop(0);                    /* released: the pull-up holds it high */
     if (trace_ocr) {
         avr_register_io_write(avr, 0x88, ocr_write, (void *)0);   /* OCR1AL */
         avr_register_io_write(avr, 0x98, ocr_write, (void *)1);   /* OCR3AL */

@@ -22,12 +22,17 @@
 #include <avr/io.h>
 #include <avr/eeprom.h>
 #include <avr/sleep.h>
-#include "avr_mcu_section.h"
 #include "board.h"
 #include "config.h"
 #include "stepper_rt.h"
 
+/* the chip and clock for simavr (libsimavr-dev); a build without it runs the same */
+#if defined(__has_include)
+#if __has_include("avr_mcu_section.h")
+#include "avr_mcu_section.h"
 AVR_MCU(16000000, "atmega2560");
+#endif
+#endif
 
 #define BAUD_UBRR 16            /* U2X: 16 MHz / (8 * (16 + 1)) = 117 647 baud (-2.1 %: the Arduino setting) */
 #define MS_TICKS 2000

@@ -214,7 +214,8 @@ static void status(struct reply *r, uint32_t now)
     encode(r, MSG_STATUS, v, 0);
 }
 
-/* configure_axis range rules; 0 = fine, else 1 + index of the first bad field */
+/* configure_axis range rules (PROTOCOL.md 5a): 0 = fine, else 1 + index of
+ * the first bad field, in order */
 static uint8_t axis_args_bad(const uint64_t *v)
 {
     int64_t dir = (int64_t)v[F_CONFIGURE_AXIS_DIR];
@@ -243,12 +244,12 @@ static uint8_t cmd_configure_axis(struct reply *r, const uint64_t *v)
 {
     uint64_t k = v[F_CONFIGURE_AXIS_AXIS];
     if (k >= NAXES)
-        return error(r, E_BAD_ARGUMENT, (int32_t)k, 0);
-    if (stepper_moving())
-        return error(r, E_BUSY, k, 0);
+        return error(r, E_BAD_ARGUMENT, -1, F_CONFIGURE_AXIS_AXIS);
     uint8_t bad = axis_args_bad(v);
     if (bad)
         return error(r, E_BAD_ARGUMENT, k, bad - 1);
+    if (stepper_moving())
+        return error(r, E_BUSY, k, 0);
     struct axis_cfg *c = &axis_cfg[k];
     c->kind = v[F_CONFIGURE_AXIS_KIND];
     c->steps_per_rev = v[F_CONFIGURE_AXIS_STEPS_PER_REV];
@@ -258,7 +259,7 @@ static uint8_t cmd_configure_axis(struct reply *r, const uint64_t *v)
     c->max_steps = (int32_t)v[F_CONFIGURE_AXIS_MAX_STEPS];
     c->max_rate_hz = v[F_CONFIGURE_AXIS_MAX_RATE_HZ];
     c->max_accel = v[F_CONFIGURE_AXIS_MAX_ACCEL];
-    uint32_t sp = BOARD_CLOCK_HZ / c->max_rate_hz;
+    uint32_t sp = BOARD_CLOCK_HZ / c->max_rate_hz;    /* floor(clock_hz / max_rate_hz) - 1, >= 1 */
     c->min_spacing = sp > 2 ? sp - 1 : 1;
     c->configured = 1;
     return 0;
@@ -266,6 +267,8 @@ static uint8_t cmd_configure_axis(struct reply *r, const uint64_t *v)
 
 static uint8_t cmd_enable(struct reply *r, uint64_t mask, uint8_t on)
 {
+    if (mask >> NAXES)
+        return error(r, E_BAD_ARGUMENT, -1, 0);
     if (!on && stepper_moving())
         return error(r, E_BUSY, -1, 0);
     for (uint8_t k = 0; k < NAXES; k++)
@@ -281,6 +284,8 @@ static uint8_t cmd_enable(struct reply *r, uint64_t mask, uint8_t on)
 
 static uint8_t cmd_move_start(struct reply *r, uint64_t clock)
 {
+    if (clock > 0xFFFFFFFFULL)
+        return error(r, E_BAD_ARGUMENT, -1, 0);
     if (fault.code)
         return error(r, E_FAULT_LATCHED, fault.axis, fault.code);
     if (stepper_moving())
@@ -301,14 +306,15 @@ static uint8_t cmd_queue_steps(struct reply *r, const uint8_t *p, uint8_t len, u
     if (fault.code)
         return error(r, E_FAULT_LATCHED, fault.axis, fault.code);
     const char *kinds = lookup(MSG_QUEUE_STEPS)->kinds;
-    uint8_t per_axis[NAXES] = {0, 0, 0}, pos = 0;
+    uint8_t per_axis[NAXES] = {0, 0, 0}, pos = 0, item = 0;
     uint64_t v[MSG_QUEUE_STEPS_NFIELDS];
     while (pos < len) {
         get_fields(kinds, MSG_QUEUE_STEPS_NFIELDS, p, len, &pos, v);
         uint64_t h = v[F_QUEUE_STEPS_HEAD];
         if ((h & 3) >= NAXES || (h >> 4))
-            return error(r, E_BAD_ARGUMENT, h & 3, (int32_t)h);
+            return error(r, E_BAD_ARGUMENT, -1, item);
         per_axis[h & 3]++;
+        item++;
     }
     for (uint8_t k = 0; k < NAXES; k++) {
         if (!per_axis[k])
@@ -345,10 +351,10 @@ static uint8_t cmd_clear_fault(struct reply *r)
 {
     if (stepper_moving())
         return error(r, E_BUSY, -1, 0);
+    if (board_estop_input())    /* the pin still asserted: the stop cannot be cleared */
+        return error(r, E_FAULT_LATCHED, -1, FAULT_ESTOP);
     if (fault.code && !fault.position_read)
         return error(r, E_POSITION_NOT_READ, fault.axis, fault.code);
-    if (board_estop_input())
-        return error(r, E_FAULT_LATCHED, -1, FAULT_ESTOP);
     fault.code = FAULT_NONE;
     fault.axis = -1;
     return 0;
@@ -368,7 +374,7 @@ static uint8_t run(uint8_t type, const uint64_t *v, const uint8_t *p, uint8_t le
     case MSG_CONFIGURE_BOARD: {
         uint64_t ms = v[F_CONFIGURE_BOARD_WATCHDOG_MS];
         if (ms < 10 || ms > 10000)
-            return error(r, E_BAD_ARGUMENT, -1, (int32_t)(ms > 0x7FFFFFFF ? 0x7FFFFFFF : ms));
+            return error(r, E_BAD_ARGUMENT, -1, 0);
         fault.watchdog_ticks = (uint32_t)ms * (BOARD_CLOCK_HZ / 1000);
         return 0;
     }
@@ -380,11 +386,12 @@ static uint8_t run(uint8_t type, const uint64_t *v, const uint8_t *p, uint8_t le
         uint64_t k = v[F_SET_POSITION_AXIS];
         int64_t pos = (int64_t)v[F_SET_POSITION_POSITION];
         if (k >= NAXES)
-            return error(r, E_BAD_ARGUMENT, (int32_t)k, 0);
+            return error(r, E_BAD_ARGUMENT, -1, 0);
+        if (pos < INT32_LO || pos > INT32_HI ||
+            (axis_cfg[k].configured && (pos < axis_cfg[k].min_steps || pos > axis_cfg[k].max_steps)))
+            return error(r, E_BAD_ARGUMENT, k, F_SET_POSITION_POSITION);
         if (stepper_moving())
             return error(r, E_BUSY, k, 0);
-        if (pos < INT32_LO || pos > INT32_HI)
-            return error(r, E_BAD_ARGUMENT, k, F_SET_POSITION_POSITION);
         stepper_set_position(k, (int32_t)pos);
         return 0;
     }
