@@ -7,10 +7,10 @@
 Each node gets the parameters ``delta-ros run`` gives it (``runner.node_parameters``)
 and the same remappings; ``emulated`` starts the board emulator (``delta-hw emulate``)
 as a child process and the stepper bridge on the pseudo-terminal it opens.  What the
-runner does by itself and a launch file cannot (sequencing the start, stopping at the
-end, the summary) is replaced by: the trajectory generator starts its path
-``start_delay`` seconds after start-up on the wall clock (the runner calls its ~/start
-once the robot is held), and the launch runs until Ctrl-C.
+runner sequences by itself is done by ``delta_ros.start_when_ready``: it calls the
+trajectory generator's ~/start once the trajectory's consumers subscribe (and, on
+the wall clock, once the controller holds the robot), as the runner does.  The
+launch runs until Ctrl-C; it prints no summary (``delta-ros run`` does).
 
 The plan (which nodes, with which parameters) is plain data, built without ``launch``;
 ``launch`` and ``launch_ros`` are imported only to turn it into actions.
@@ -41,7 +41,7 @@ class LaunchArgument:
 
 
 # not RunOptions fields: what a launch file needs on top of the runner's options
-_EXTRA_DEFAULTS = {"namespace": "", "markers": "false", "start_delay_s": "5.0"}
+_EXTRA_DEFAULTS = {"namespace": "", "markers": "false"}
 
 ARGUMENTS = (
     LaunchArgument("robot", "robot", str, "robot preset (3rus, 3pus) or a robot YAML file"),
@@ -63,9 +63,6 @@ ARGUMENTS = (
     LaunchArgument("namespace", "namespace", str, "ROS namespace of every node ('' = none)"),
     LaunchArgument("markers", "markers", bool, "the simulator publishes robot_markers (20 Hz)",
                    ("sim", "emulated")),
-    LaunchArgument("start_delay", "start_delay_s", float,
-                   "wall clock: start the path this long after start-up, s (the nodes come up first)",
-                   ("sim", "emulated")),
 )
 
 
@@ -82,11 +79,24 @@ class NodeLaunch:
 
 
 @dataclass(frozen=True)
+class Starter:
+    """``python -m delta_ros.start_when_ready`` arguments: when to call the generator's ~/start."""
+    service: str
+    subscribers: tuple              # (topic, count) pairs
+    message: str | None             # wait for one message on this topic first
+
+    def argv(self, timeout_s: float = 120.0) -> list:
+        return [self.service, "--subscribers", *(f"{t}={n}" for t, n in self.subscribers),
+                *(["--message", self.message] if self.message else []), "--timeout", f"{timeout_s:g}"]
+
+
+@dataclass(frozen=True)
 class LaunchPlan:
     mode: str
     namespace: str
     nodes: tuple                    # NodeLaunch, in start order
     emulator_robot: str | None      # emulated: `delta-hw emulate --robot R` first; its pty is the port
+    starter: Starter                # starts the trajectory once its consumers listen
 
 
 def _convert(arg: LaunchArgument, text: str):
@@ -118,17 +128,18 @@ def launch_plan(mode: str, values: dict | None = None) -> LaunchPlan:
     typed = {a.field: _convert(a, values.get(a.name, a.default())) for a in known.values()}
     namespace = typed.pop("namespace")
     markers = typed.pop("markers", False)
-    start_delay_s = typed.pop("start_delay_s", 0.0)
     if mode == "hardware" and not typed.get("port"):
         raise RunError("hardware.launch.py needs port:=DEV (the Main board's serial port)")
     opts = RunOptions(mode=mode, status=False, **typed)
     params = node_parameters(opts)
-    if opts.clock == "wall" and "controller" in params:
-        # the runner starts the path by ~/start once the robot is held; here it starts
-        # by itself, late enough for the nodes to be up and the controller holding
-        gen = params["trajectory_generator"]
-        gen["autostart"] = True
-        gen["start_delay_s"] = gen["start_delay_s"] + start_delay_s
+    # a trajectory published before its consumers subscribe is lost to them (they
+    # subscribe volatile): the starter calls ~/start when they listen
+    params["trajectory_generator"]["autostart"] = False
+    consumers = sum(name in params for name in ("controller", "stepper_bridge"))
+    holding = opts.clock == "wall" and "controller" in params
+    starter = Starter("trajectory_generator/start",
+                      (("platform_trajectory", 1), ("joint_trajectory", consumers)),
+                      "tracking_error" if holding else None)
     if "simulator" in params:
         params["simulator"]["autostart"] = True
         params["simulator"]["marker_rate_hz"] = 20.0 if markers else 0.0
@@ -136,7 +147,7 @@ def launch_plan(mode: str, values: dict | None = None) -> LaunchPlan:
     pairs = tuple(tuple(remap[i + 1].split(":=", 1)) for i in range(0, len(remap), 2) if remap[i] == "-r")
     nodes = tuple(NodeLaunch(name, p, pairs if name == "stepper_bridge" else ())
                   for name, p in params.items())
-    return LaunchPlan(mode, namespace, nodes, opts.robot if mode == "emulated" else None)
+    return LaunchPlan(mode, namespace, nodes, opts.robot if mode == "emulated" else None, starter)
 
 
 # -- launch / launch_ros (only from here on) ------------------------------------------------
@@ -170,9 +181,17 @@ def _node(plan: LaunchPlan, node: NodeLaunch, **extra_parameters):
 
 def plan_actions(plan: LaunchPlan) -> list:
     """launch actions for the plan: the nodes, and for emulated the board emulator first."""
+    import sys
+
+    from launch.actions import ExecuteProcess
+
     actions = [_node(plan, n) for n in plan.nodes if plan.emulator_robot is None or n.name != "stepper_bridge"]
     if plan.emulator_robot is not None:
         actions.extend(_emulator_then_bridge(plan))
+    ns = ["--ros-args", "-r", f"__ns:=/{plan.namespace.strip('/')}"] if plan.namespace.strip("/") else []
+    actions.append(ExecuteProcess(cmd=[sys.executable, "-m", "delta_ros.start_when_ready",
+                                       *plan.starter.argv(), *ns],
+                                  name="start_when_ready", output="screen"))
     return actions
 
 

@@ -203,21 +203,26 @@ def test_launch_plan_gives_each_node_what_delta_ros_run_gives_it():
             want = dict(expected[n.name])
             if n.name == "simulator":
                 want["autostart"] = True            # the runner starts it itself in --processes
+            if n.name == "trajectory_generator":
+                want["autostart"] = False           # the starter calls ~/start (below)
             assert n.parameters == want, (mode, n.name)
+        consumers = {"sim": 1, "emulated": 2, "hardware": 1}[mode]       # controller and/or bridge
+        assert plan.starter.service == "trajectory_generator/start"
+        assert plan.starter.subscribers == (("platform_trajectory", 1), ("joint_trajectory", consumers))
+        assert plan.starter.message is None                               # sim clock / open loop
         remap = bridge_remap(opts)
         bridge = [n for n in plan.nodes if n.name == "stepper_bridge"]
         if bridge:
             assert [f"{a}:={b}" for a, b in bridge[0].remappings] == remap[1::2]
         assert plan.emulator_robot == ("3rus" if mode == "emulated" else None)
-    # the arguments reach the nodes, and the wall clock starts the path by itself
+    # the arguments reach the nodes; on the wall clock the path starts once the robot is held
     plan = launch_plan("sim", {"robot": "3pus", "controller": "smc", "clock": "wall", "duration": "2",
-                               "markers": "true", "start_delay": "4"})
+                               "markers": "true"})
     nodes = {n.name: n.parameters for n in plan.nodes}
     wall = node_parameters(RunOptions(robot="3pus", controller="smc", clock="wall", duration_s=2.0))
     assert {p["robot"] for p in nodes.values()} == {"3pus"} and nodes["controller"]["controller"] == "smc"
-    assert nodes["trajectory_generator"]["autostart"] is True
-    assert nodes["trajectory_generator"]["start_delay_s"] == pytest.approx(
-        wall["trajectory_generator"]["start_delay_s"] + 4.0)
+    assert nodes["trajectory_generator"]["start_delay_s"] == wall["trajectory_generator"]["start_delay_s"] > 0
+    assert plan.starter.message == "tracking_error"
     assert nodes["simulator"]["marker_rate_hz"] == 20.0 and nodes["simulator"]["clock"] == "wall"
 
 
@@ -275,4 +280,52 @@ def test_launch_file_builds_its_description(mode):
     plan = launch_plan(mode, {"port": "/dev/ttyACM0"} if mode == "hardware" else {})
     started_later = 1 if mode == "emulated" else 0          # the bridge, once the emulator is up
     assert len(nodes) == len(plan.nodes) - started_later
-    assert any(isinstance(a, ExecuteProcess) and not isinstance(a, Node) for a in actions) == (mode == "emulated")
+    processes = [a for a in actions if isinstance(a, ExecuteProcess) and not isinstance(a, Node)]
+    assert len(processes) == (2 if mode == "emulated" else 1)         # (the emulator and) the starter
+
+
+def _start_when_ready(args, env):
+    return subprocess.Popen([sys.executable, "-m", "delta_ros.start_when_ready", *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_start_when_ready_starts_the_generator_once_its_consumers_listen(spinner, ros_domain):
+    from rclpy.parameter import Parameter
+    from trajectory_msgs.msg import JointTrajectory
+
+    from delta_ros.nodes.inverse_kinematics import InverseKinematicsNode
+    from delta_ros.nodes.trajectory_generator import TrajectoryGeneratorNode
+    from delta_ros.qos import control_qos
+
+    ctx = spinner.context
+    spinner.add(TrajectoryGeneratorNode(context=ctx, parameter_overrides=[
+        Parameter("autostart", value=False), Parameter("duration_s", value=0.5),
+        Parameter("sample_rate_hz", value=100.0)]))
+    from rclpy.node import Node
+    driver = spinner.add(Node("packaging_driver", context=ctx))
+    got = []
+    # volatile, like the nodes' own subscriptions: only what is published after it matched
+    driver.create_subscription(JointTrajectory, "joint_trajectory", got.append, control_qos())
+    env = {**os.environ, "ROS_DOMAIN_ID": str(ros_domain)}
+    starter = _start_when_ready(["trajectory_generator/start", "--subscribers", "platform_trajectory=1",
+                                 "joint_trajectory=1", "--timeout", "60"], env)
+    try:
+        spinner.spin_for(3.0)
+        assert starter.poll() is None and not got           # no IK yet: it waits, nothing started
+        spinner.add(InverseKinematicsNode(context=ctx))
+        spinner.until(lambda: starter.poll() is not None and got, 60.0, "the starter and the trajectory")
+    finally:
+        if starter.poll() is None:
+            starter.kill()
+        _, err = starter.communicate(timeout=10)
+    assert starter.returncode == 0, err
+    assert len(got) == 1 and len(got[0].points) == 51
+
+
+def test_start_when_ready_gives_up_naming_what_it_waited_for(ros_domain):
+    env = {**os.environ, "ROS_DOMAIN_ID": str(ros_domain)}
+    starter = _start_when_ready(["trajectory_generator/start", "--subscribers", "platform_trajectory=1",
+                                 "--timeout", "1"], env)
+    _, err = starter.communicate(timeout=60)
+    assert starter.returncode == 2
+    assert err.strip() == "start_when_ready: timed out waiting for 1 subscriber(s) of platform_trajectory"
