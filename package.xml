@@ -7,6 +7,7 @@
   <name>delta_ros</name>
   <version>0.1.0</version>
   <description>Kinematics, dynamics, control, ROS 2 nodes and stepper-board link for 3RUS / 3PUS Delta parallel robots</description>
+  <!-- placeholder: pyproject.toml names no author; put the real maintainer here before a release -->
   <maintainer email="delta-robots@users.noreply.github.com">delta-robots maintainers</maintainer>
   <license>BSD-3-Clause</license>
 
