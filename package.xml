@@ -23,6 +23,7 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>rmw_fastrtps_cpp</exec_depend>
   <!-- the launch files -->
   <exec_depend>launch</exec_depend>

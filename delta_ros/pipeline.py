@@ -231,8 +231,13 @@ class Pipeline:
         """Start the configured path (the generator's ~/start) once every consumer listens."""
         want = {"platform_trajectory": [n for n in ("inverse_kinematics",) if n in self.nodes],
                 "joint_trajectory": [n for n in ("controller", "stepper_bridge") if n in self.nodes]}
-        self.wait_for(lambda: all(self.subscribed(t, n) for t, n in want.items()), 30.0,
+        self.wait_for(lambda: all(self.subscribed(t, n) for t, n in want.items())
+                      and self._matched("trajectory_generator", "platform_trajectory")
+                      and self._matched("inverse_kinematics", "joint_trajectory"), 30.0,
                       "the nodes to subscribe to the trajectories")
+        if self.opts.processes:
+            # the producers are child processes too: their own matching cannot be seen from here
+            self.spin_for(1.0)
         self.trigger("trajectory_generator/start")
         if want["platform_trajectory"]:
             self.wait_for(lambda: self.monitor.joint_trajectories, 60.0, "the joint trajectory")
@@ -298,6 +303,14 @@ class Pipeline:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.spin_once()
+
+    def _matched(self, producer: str, topic: str) -> bool:
+        """The in-process producer's publisher is matched to every subscription the graph shows
+        (the graph comes from discovery messages and may run ahead of the DDS match)."""
+        node = self.in_process.get(producer)
+        if node is None:
+            return True
+        return node.pub.get_subscription_count() >= len(self.monitor.get_subscriptions_info_by_topic(topic))
 
     def subscribed(self, topic: str, names) -> bool:
         """Every node in ``names`` has a subscription on ``topic`` (as the graph shows it)."""

@@ -74,12 +74,12 @@ def test_the_json_summary_is_one_line_with_the_contract_keys(tmp_path, ros_domai
     for m in read_ros2_messages(str(out)):
         counts[m.channel.topic] = counts.get(m.channel.topic, 0) + 1
         types[m.channel.topic] = m.schema.name
-        if m.channel.topic in ("/joint_states", "/platform_pose"):
-            st = m.ros_msg.header.stamp
+        if m.channel.topic in ("/joint_states", "/platform_pose", "/clock"):
+            st = m.ros_msg.clock if m.channel.topic == "/clock" else m.ros_msg.header.stamp
             stamps.setdefault(m.channel.topic, set()).add((st.sec, st.nanosec))
     # (a state nobody answered within resend_period_s is sent again with its stamp)
     assert len(stamps["/joint_states"]) == len(stamps["/platform_pose"]) == 301
-    assert counts["/clock"] == 31                             # /clock at 100 Hz of sim time
+    assert len(stamps["/clock"]) == 31                        # /clock at 100 Hz of sim time
     assert counts["/effort_commands"] >= 300 and counts["/platform_trajectory"] == 1
     assert types["/joint_states"] == "sensor_msgs/msg/JointState"
     assert types["/platform_trajectory"] == "trajectory_msgs/msg/MultiDOFJointTrajectory"
