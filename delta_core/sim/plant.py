@@ -77,6 +77,7 @@ class Plant:
     rtol: float = 1e-10
     atol: float = 1e-12
     damping: float = 0.0
+    friction: Callable[[np.ndarray], np.ndarray] | None = None   # τ_f(q̇) (K, 3): joint friction (numpy route)
     use_compiled: bool = True   # the numba kernel; False forces the numpy reference route
     _n: int = field(init=False, repr=False, default=12)
 
@@ -179,6 +180,8 @@ class Plant:
             M, h, _ = mixed_terms(self.desc, self.model, q, dq, st)
         scale = np.asarray(self.scale, dtype=float).reshape(-1, 1)   # one per robot, or shared
         rhs = tau - scale * h - self.damping * dq
+        if self.friction is not None:
+            rhs = rhs - self.friction(dq)
         if self.disturbance is not None:
             rhs = rhs - np.einsum("nki,nk->ni", st.R, self._disturbance_rows(t, st.s.shape[0]))
         return np.linalg.solve(scale[..., None] * M, rhs[..., None])[..., 0]
@@ -203,7 +206,7 @@ class Plant:
         if not (dt > 0 and np.isfinite(dt)):
             raise InputError("dt", f"must be a positive time step, got {dt!r}")
         t = state.t
-        if self.method == "rk4" and compiled.HAVE_NUMBA and self.use_compiled and not self.damping:
+        if self.method == "rk4" and compiled.HAVE_NUMBA and self.use_compiled and not self.damping and self.friction is None:
             q, dq, t = self._rk4_compiled(t, q, dq, tau, dt)
         elif self.method == "rk4":
             q, dq, t = self._rk4_numpy(t, q, dq, tau, dt)
