@@ -625,6 +625,9 @@ def build_parser() -> argparse.ArgumentParser:
     loop_args(sp)
     sp.add_argument("--out", required=True, metavar="DIR", help="writes table.md, table.csv and PNGs")
     sp.set_defaults(func=cmd_compare)
+
+    from .study.cli import add_parsers as study_parsers   # study, tune (delta_core/study/cli.py)
+    study_parsers(sub)
     return p
 
 

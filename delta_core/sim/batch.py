@@ -87,7 +87,7 @@ class BatchResult:
     max_platform_error: np.ndarray
     rms_platform_error: np.ndarray
     max_abs_torque: np.ndarray
-    max_command: np.ndarray       # peak |τ| the controller asked for (before saturation)
+    max_command: np.ndarray       # peak |τ| the controller asked for over t ≥ t_from (before saturation)
     diverged: np.ndarray
     t_diverged: np.ndarray        # NaN where the run did not diverge
     reason: tuple
@@ -267,7 +267,8 @@ def _run(pn, pp, dm, ctrl, G, par, fric, noise, t, qd, dqd, ddqd, Pd, q0, lim, h
                 break
             tau = np.empty(3)
             for i in range(3):
-                cmax = max(cmax, abs(u[i]))
+                if t[k] >= lim[3]:
+                    cmax = max(cmax, abs(u[i]))
                 tau[i] = min(max(u[i], -tl), tl)
                 tmax = max(tmax, abs(tau[i]))
             if record:

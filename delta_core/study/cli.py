@@ -1,0 +1,102 @@
+"""The ``study`` and ``tune`` subcommands of delta-core."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def add_parsers(sub) -> None:
+    sp = sub.add_parser("study", help="a grid / Monte Carlo robustness study over perturbed plants")
+    sp.add_argument("spec", metavar="SPEC.yaml", help="study spec (see examples/study_small.yaml)")
+    sp.add_argument("--out", required=True, metavar="DIR",
+                    help="writes table.csv (+ table.parquet), summary.csv/.md, errors.png, worst_vs_size.png")
+    _dask_args(sp)
+    sp.add_argument("--runs-per-task", type=int, default=None, metavar="N",
+                    help="runs per Dask task (default: ~2 s of work each)")
+    sp.add_argument("--no-plots", action="store_true", help="skip the PNGs")
+    sp.set_defaults(func=cmd_study)
+
+    sp = sub.add_parser("tune", help="search a controller's gains over a study's plants")
+    sp.add_argument("--robot", default=None, help="must match the study's robot (a check)")
+    sp.add_argument("--controller", required=True, choices=("pd", "pid", "smc", "rbf-smc"))
+    sp.add_argument("--design-model", type=int, choices=(1, 2), default=2)
+    sp.add_argument("--study", required=True, metavar="SPEC.yaml", help="the training plants")
+    sp.add_argument("--objective", choices=("p95", "worst"), default="p95")
+    sp.add_argument("--torque-limit", type=float, default=None, help="default: the study's torque_limit")
+    sp.add_argument("--train", type=int, default=None, help="training runs (default: all the study's rows)")
+    sp.add_argument("--holdout", type=int, default=64, help="held-out plants for the report (default 64)")
+    sp.add_argument("--maxiter", type=int, default=8, help="differential-evolution generations (default 8)")
+    sp.add_argument("--popsize", type=int, default=6, help="population per gain (default 6)")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--out", required=True, metavar="GAINS.yaml",
+                    help="gains file for --gains; a report GAINS.md / GAINS.json is written beside it")
+    _dask_args(sp)
+    sp.set_defaults(func=cmd_tune)
+
+
+def _dask_args(sp):
+    sp.add_argument("--scheduler", default="local", metavar="local|serial|tcp://HOST:8786",
+                    help="local: a Dask LocalCluster of this machine's cores on 127.0.0.1 (default); "
+                         "serial: this process; an address: your running Dask cluster")
+    sp.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")
+
+
+def _client(args):
+    if args.scheduler == "serial":
+        return None, None
+    from distributed import Client
+
+    from .execution import local_cluster
+
+    if args.scheduler == "local":
+        cluster = local_cluster(args.workers)
+        return cluster, Client(cluster)
+    return None, Client(args.scheduler)
+
+
+def cmd_study(args) -> int:
+    from ..progress import Progress
+    from .run import run_study
+    from .spec import load_spec
+
+    spec = load_spec(args.spec)
+    with Progress(f"study {spec.name} ({spec.runs} runs)") as bar:
+        out = run_study(spec, args.out, scheduler=args.scheduler, workers=args.workers,
+                        runs_per_chunk=args.runs_per_task, progress=bar.update, plots=not args.no_plots)
+    div = sum(out.table.data["diverged"])
+    print(f"{spec.desc.name}: {len(out.table)} runs in {out.wall_time:.1f} s ({out.tasks} tasks, "
+          f"{60 * len(out.table) / max(out.wall_time, 1e-9):.0f} runs/min), {div} diverged")
+    print(Path(args.out, "summary.md").read_text(), end="")
+    return 0
+
+
+def cmd_tune(args) -> int:
+    from ..errors import InputError
+    from ..progress import Progress
+    from .spec import load_spec
+    from .tune import report_markdown, tune, write_gains
+
+    spec = load_spec(args.study)
+    if args.robot is not None and args.robot != spec.desc.name:
+        raise InputError("--robot", f"'{args.robot}' is not the study's robot '{spec.desc.name}'")
+    cluster, client = _client(args)
+    try:
+        with Progress(f"tune {args.controller}") as bar:
+            res = tune(spec, args.controller, args.design_model, args.objective, args.torque_limit, args.train,
+                       args.holdout, args.maxiter, args.popsize, args.seed, client, bar.update)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    out = write_gains(res, args.out)
+    md = report_markdown(res)
+    out.with_suffix(".md").write_text(md)
+    out.with_suffix(".json").write_text(json.dumps(dict(controller=res.controller, design_model=res.design_model,
+                                                        gains=res.gains, train_score=res.train_score,
+                                                        evaluations=res.evaluations, holdout=res.holdout,
+                                                        stability_radius=res.stability_radius), indent=1) + "\n")
+    sys.stdout.write(md)
+    print(f"gains written to {out} (use: delta-core simulate ... --gains {out})")
+    return 0
