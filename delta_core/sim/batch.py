@@ -116,6 +116,8 @@ def run_batch(desc, cases, path, duration: float, rate_hz: float = 1000.0, t_fro
 
     if not cases:
         raise InputError("cases", "need at least one run")
+    if not t_from <= duration:
+        raise InputError("t_from", f"{t_from!r} s is after the end of the run ({duration!r} s)")
     dt, n, t, qd, dqd, ddqd, Pd, P0 = run_setup(desc, path, duration, rate_hz, P0)
     q0 = Plant(desc).initial_state(P0).q
     N = len(cases)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from .spec import StudySpec, apply_axis, gains_label
 
 BODIES = ("arm", "rod", "platform")
@@ -65,7 +66,7 @@ class RunParams:
 def cell_spec(spec: StudySpec, cell: int) -> StudySpec:
     """The spec with the grid axes of ``cell`` applied (last axis fastest)."""
     if not 0 <= cell < spec.cells:
-        raise IndexError(f"cell {cell} is outside 0..{spec.cells - 1}")
+        raise InputError("cell", f"{cell} is outside 0..{spec.cells - 1}")
     combos = itertools.product(*(range(len(v)) for _, v in spec.grid))
     idx = next(itertools.islice(combos, cell, None)) if spec.grid else ()
     out = spec
@@ -77,7 +78,7 @@ def cell_spec(spec: StudySpec, cell: int) -> StudySpec:
 def run_params(spec: StudySpec, row: int, stream: int = 0) -> RunParams:
     """The parameters of one row (deterministic in (spec.seed, row, stream))."""
     if not 0 <= row < spec.runs and stream == 0:
-        raise IndexError(f"row {row} is outside 0..{spec.runs - 1}")
+        raise InputError("row", f"{row} is outside 0..{spec.runs - 1}")
     cs = cell_spec(spec, (row // spec.samples) % spec.cells)
     u = cs.uncertainty
     rng = np.random.default_rng([spec.seed, row, stream])
