@@ -69,10 +69,12 @@ def spectral_radius(kp, kd, ki, dt, delay: bool) -> float:
     B = np.array([0.5 * dt * dt, dt])
     # state [e, ė, I] (+ the previous [e, ė, I] when delayed); I_k = I_{k-1} + e_k dt
     K = np.array([-kp - ki * dt, -kd, -ki])       # a_k in terms of (e_k, ė_k, I_{k-1})
-    n = 3
+    n = 3 if ki else 2                            # without integral action its marginal mode is not a loop mode
+    K = K[:n]
     F = np.zeros((n, n))
     F[:2, :2] = A
-    F[2, 0], F[2, 2] = dt, 1.0
+    if ki:
+        F[2, 0], F[2, 2] = dt, 1.0
     if not delay:
         F[:2, :] += np.outer(B, K)
         return float(np.max(np.abs(np.linalg.eigvals(F))))
