@@ -5,7 +5,7 @@ import importlib
 import sys
 import time
 
-MODULES = ("bench.core_bench", "bench.pinocchio_bench", "bench.sim_bench", "bench.hardware_bench", "bench.ros_bench")
+MODULES = ("bench.core_bench", "bench.pinocchio_bench", "bench.sim_bench", "bench.study_bench", "bench.hardware_bench", "bench.ros_bench")
 
 
 def main(argv=None) -> int:

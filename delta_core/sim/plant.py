@@ -77,8 +77,8 @@ class Plant:
     rtol: float = 1e-10
     atol: float = 1e-12
     damping: float = 0.0
-    friction: Callable[[np.ndarray], np.ndarray] | None = None   # τ_f(q̇) (K, 3): joint friction (numpy route)
     use_compiled: bool = True   # the numba kernel; False forces the numpy reference route
+    friction: Callable[[np.ndarray], np.ndarray] | None = None   # τ_f(q̇) (K, 3): joint friction (numpy route)
     _n: int = field(init=False, repr=False, default=12)
 
     def __post_init__(self):

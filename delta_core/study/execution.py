@@ -20,7 +20,7 @@ from .sampling import RunParams, all_rows
 
 RESULT_COLUMNS = ("max_platform_error", "rms_platform_error", "max_abs_torque", "max_command",
                   "diverged", "t_diverged", "reason")
-TICK_COST_S = 40e-6      # measured CPU cost of one robot-tick of sim.batch (order of magnitude)
+TICK_COST_S = 15e-6      # measured CPU cost of one robot-tick of sim.batch (bench/study_bench.py), for sizing tasks
 TASK_SECONDS = 2.0       # aim per task: well above Dask's ~1 ms per-task overhead, small enough to balance
 
 

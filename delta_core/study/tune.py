@@ -159,15 +159,28 @@ class TuneResult:
     stability_radius: float
 
 
-class DaskMap:
-    """``workers`` for differential_evolution: map(func, candidates) as Dask tasks."""
+def _evaluate_many(func, xs):
+    return [func(x) for x in xs]
 
-    def __init__(self, client):
-        self.client = client
+
+class DaskMap:
+    """``workers`` for differential_evolution: map(func, candidates) as Dask tasks of ``group`` candidates
+    (so that a task is >= ~1 s of work)."""
+
+    def __init__(self, client, group: int = 1):
+        self.client, self.group = client, max(1, int(group))
 
     def __call__(self, func, iterable):
-        futs = self.client.map(func, list(iterable), pure=False, retries=3)
-        return self.client.gather(futs)
+        xs = list(iterable)
+        parts = [xs[i:i + self.group] for i in range(0, len(xs), self.group)]
+        futs = self.client.map(_evaluate_many, [func] * len(parts), parts, pure=False, retries=3)
+        return [y for part in self.client.gather(futs) for y in part]
+
+
+def _group(spec, rows) -> int:
+    from .execution import TICK_COST_S
+    per_candidate = len(rows) * spec.duration * spec.rate * TICK_COST_S
+    return max(1, math.ceil(1.0 / per_candidate))
 
 
 def holdout_rows(spec, count: int) -> list:
@@ -226,7 +239,7 @@ def tune(spec: StudySpec, controller: str = "smc", design_model: int = 2, object
             progress(min(gen[0] / maxiter, 1.0), f"generation {gen[0]}/{maxiter}")
 
     res = differential_evolution(obj, bounds, maxiter=maxiter, popsize=popsize, seed=seed, polish=False,
-                                 updating="deferred", workers=DaskMap(client) if client is not None else 1,
+                                 updating="deferred", workers=DaskMap(client, _group(spec, rows)) if client else 1,
                                  init="sobol", tol=0.0, callback=cb)
     g = gains_of(controller, res.x)
     hold = holdout_rows(spec, holdout)
