@@ -14,6 +14,7 @@ from pathlib import Path
 
 import math
 
+from .atomic import atomic_open
 from .control import CONTROLLERS, make_controller
 from .errors import DeltaError
 from .sim import Plant, simulate
@@ -80,7 +81,7 @@ def write_tables(cmp: Comparison, out_dir) -> tuple:
     """DIR/table.csv (full precision) and DIR/table.md (rounded for reading)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "table.csv", "w", newline="") as fh:
+    with atomic_open(out / "table.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         w.writeheader()
         for r in cmp.rows:
@@ -100,5 +101,6 @@ def write_tables(cmp: Comparison, out_dir) -> tuple:
         lines.append(f"| {r['controller']} | {r['design_model']} | {r['plant']} | {r['max_platform_error']:.3g} | "
                      f"{r['rms_platform_error']:.3g} | {r['max_joint_error']:.3g} | {r['max_abs_torque']:.4g} | "
                      f"{r['max_tick_torque_change']:.3g} |")
-    (out / "table.md").write_text("\n".join(lines) + "\n")
+    with atomic_open(out / "table.md", "w") as fh:
+        fh.write("\n".join(lines) + "\n")
     return out / "table.csv", out / "table.md"

@@ -105,7 +105,7 @@ def inertial_scaling(slow: Scenario, fast: Scenario) -> float:
 
 
 def main(argv=None) -> int:
-    from .cli import _positive
+    from .cli.common import positive as _positive
     from .errors import DeltaError
 
     prog = "python -m delta_core.demo"

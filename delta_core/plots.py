@@ -23,6 +23,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .atomic import atomic_path
 from .errors import InputError, check_finite
 
 # Legends sit beside the axes: they never hide a curve, and matplotlib's
@@ -47,7 +48,8 @@ def _save(fig, path) -> Path:
     # like "−10.0" appears at the final size): aligned labels plus a tight
     # bounding box keep every label inside the image.
     fig.align_ylabels()
-    fig.savefig(path, format="png", bbox_inches="tight", pad_inches=0.08)
+    with atomic_path(path) as tmp:      # a failed save keeps the old figure
+        fig.savefig(tmp, format="png", bbox_inches="tight", pad_inches=0.08)
     return path
 
 

@@ -21,13 +21,15 @@ the arm angle convention and the torques are unchanged by that mirror.  The
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import DescriptionError
+from .errors import DescriptionError, InputError
+from .loading import parse_description, real_number, shown, shown_key
 
 FAMILIES = ("rus", "pus")
 
@@ -60,12 +62,13 @@ class Drive:
         for name in ("gear_ratio", "lead_m", "motor_torque_Nm", "max_step_rate_hz",
                      "max_accel_steps_s2"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise DescriptionError(f"drive.{name}", f"must be a positive number, got {v!r}")
-        if not (isinstance(self.steps_per_rev, int) and self.steps_per_rev > 0):
-            raise DescriptionError("drive.steps_per_rev", f"must be a positive integer, got {self.steps_per_rev!r}")
-        if not (0 < self.safety_factor <= 1):
-            raise DescriptionError("drive.safety_factor", f"must be in (0, 1], got {self.safety_factor!r}")
+            if not (real_number(v) and v > 0):
+                raise DescriptionError(f"drive.{name}", f"must be a positive number, got {shown(v)}")
+        spr = self.steps_per_rev
+        if not (isinstance(spr, int) and not isinstance(spr, bool) and 0 < spr <= 10 ** 9):
+            raise DescriptionError("drive.steps_per_rev", f"must be a positive integer (at most 1e9), got {shown(spr)}")
+        if not (real_number(self.safety_factor) and 0 < self.safety_factor <= 1):
+            raise DescriptionError("drive.safety_factor", f"must be in (0, 1], got {shown(self.safety_factor)}")
 
 
 @dataclass(frozen=True)
@@ -103,23 +106,24 @@ class RobotDescription:
 
     def __post_init__(self):
         src = self.name if isinstance(self.name, str) else None
-        if not (isinstance(self.name, str) and self.name.strip()):
-            raise DescriptionError("name", f"must be a non-empty string, got {self.name!r}")
+        if not (isinstance(self.name, str) and self.name.strip() and len(self.name) <= 200):
+            raise DescriptionError("name", f"must be a non-empty string of at most 200 characters, "
+                                   f"got {shown(self.name)}")
         if not isinstance(self.notes, str):
-            raise DescriptionError("notes", f"must be a string, got {self.notes!r}", src)
-        if self.family not in FAMILIES:
-            raise DescriptionError("family", f"must be one of {FAMILIES}, got {self.family!r}", src)
+            raise DescriptionError("notes", f"must be a string, got {shown(self.notes)}", src)
+        if not (isinstance(self.family, str) and self.family in FAMILIES):
+            raise DescriptionError("family", f"must be one of {FAMILIES}, got {shown(self.family)}", src)
         pos = ["R", "r", "L2"] + (["L1"] if self.family == "rus" else [])
         for n in pos:
             v = getattr(self, n)
             if not _is_num(v) or v <= 0:
-                raise DescriptionError(n, f"must be a positive length in m, got {v!r}", src)
+                raise DescriptionError(n, f"must be a positive length in m, got {shown(v)}", src)
         for n in ("m1", "m2", "mp"):
             v = getattr(self, n)
             if not _is_num(v) or v < 0:
-                raise DescriptionError(n, f"must be a mass >= 0 kg, got {v!r}", src)
+                raise DescriptionError(n, f"must be a mass >= 0 kg, got {shown(v)}", src)
         if not _is_num(self.g) or self.g < 0:
-            raise DescriptionError("g", f"must be >= 0, got {self.g!r}", src)
+            raise DescriptionError("g", f"must be >= 0, got {shown(self.g)}", src)
         a = _tuple_of(self.alpha, 3, "alpha", src)
         object.__setattr__(self, "alpha", a)
         lim = _tuple_of(self.joint_limits, 2, "joint_limits", src)
@@ -135,11 +139,11 @@ class RobotDescription:
         for n in ("max_cond_active", "max_cond_passive"):
             v = getattr(self, n)
             if not _is_num(v) or v <= 1:
-                raise DescriptionError(n, f"must be a number > 1, got {v!r}", src)
+                raise DescriptionError(n, f"must be a number > 1, got {shown(v)}", src)
         if isinstance(self.drive, Mapping):
             object.__setattr__(self, "drive", _drive_from(self.drive, src))
         elif not isinstance(self.drive, Drive):
-            raise DescriptionError("drive", f"must be a mapping of drive fields, got {self.drive!r}", src)
+            raise DescriptionError("drive", f"must be a mapping of drive fields, got {shown(self.drive)}", src)
         # A description whose home pose is unreachable is useless: refuse it now.
         from .kinematics import check_pose  # local: kinematics imports this module
         from .errors import KinematicsError
@@ -181,28 +185,41 @@ class RobotDescription:
 
 
 def _is_num(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    return real_number(v)
+
+
+def _is_list(v) -> bool:
+    """A list of values: a list, tuple or 1-D array, never a string ("024" is not (0, 2, 4))."""
+    return isinstance(v, (list, tuple)) or (isinstance(v, np.ndarray) and v.ndim == 1)
 
 
 def _tuple_of(v, n, name, src) -> tuple:
-    try:
-        t = tuple(float(x) for x in v)
-    except (TypeError, ValueError):
-        raise DescriptionError(name, f"must be a list of {n} numbers, got {v!r}", src) from None
-    if len(t) != n or not all(math.isfinite(x) for x in t):
-        raise DescriptionError(name, f"must be a list of {n} finite numbers, got {v!r}", src)
-    return t
+    if not _is_list(v):
+        raise DescriptionError(name, f"must be a list of {n} numbers, got {shown(v)}", src)
+    if len(v) != n:
+        raise DescriptionError(name, f"must be a list of {n} numbers, got {len(v)} items", src)
+    for i, x in enumerate(v):
+        if not real_number(x):
+            raise DescriptionError(name, f"item {i + 1} must be a finite number, got {shown(x)}", src)
+    return tuple(float(x) for x in v)
 
 
 def _inertia(v, name, src) -> tuple:
-    try:
-        a = np.array(v, dtype=float)
-    except (TypeError, ValueError):
-        raise DescriptionError(name, "must be a 3x3 matrix or 3 diagonal entries", src) from None
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    if not (_is_list(v) and len(v) == 3):
+        raise DescriptionError(name, f"must be a 3x3 matrix or 3 diagonal entries, got {shown(v)}", src)
+    if all(_is_list(row) for row in v):
+        if not all(len(row) == 3 for row in v):
+            raise DescriptionError(name, "must be a 3x3 matrix or 3 diagonal entries", src)
+        entries = [x for row in v for x in row]
+    else:
+        entries = list(v)
+    if not all(real_number(x) for x in entries):
+        raise DescriptionError(name, "entries must be finite numbers", src)
+    a = np.array(v, dtype=float)
     if a.shape == (3,):
         a = np.diag(a)
-    if a.shape != (3, 3) or not np.all(np.isfinite(a)):
-        raise DescriptionError(name, f"must be a 3x3 matrix or 3 diagonal entries, got shape {a.shape}", src)
     if not np.allclose(a, a.T, atol=1e-12):
         raise DescriptionError(name, "must be symmetric", src)
     if np.min(np.linalg.eigvalsh(a)) < -1e-12:
@@ -214,7 +231,7 @@ def _drive_from(d: Mapping, src) -> Drive:
     known = {f.name for f in fields(Drive)}
     for k in d:
         if k not in known:
-            raise DescriptionError(f"drive.{k}", f"unknown field (known: {sorted(known)})", src)
+            raise DescriptionError(f"drive.{shown_key(k)}", f"unknown field (known: {sorted(known)})", src)
     try:
         return Drive(**d)
     except TypeError as exc:
@@ -265,7 +282,7 @@ def from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> RobotDes
     known = {f.name for f in fields(RobotDescription)}
     for k in data:
         if k not in known:
-            raise DescriptionError(str(k), f"unknown field (known: {sorted(known)})", source)
+            raise DescriptionError(shown_key(k), f"unknown field (known: {sorted(known)})", source)
     for k in ("name", "family", "R", "r", "L2", "m1", "m2", "mp"):
         if k not in data:
             raise DescriptionError(k, "is required", source)
@@ -287,24 +304,22 @@ def load_robot(name_or_path: str | Path) -> RobotDescription:
     key = str(name_or_path)
     if key in presets:
         return RobotDescription(**presets[key])
+    if "\0" in key or not key.strip():
+        raise DescriptionError("robot", f"{shown(key)} is neither a preset {tuple(presets)} nor a file name")
     path = Path(key)
-    if not path.exists():
+    if not os.path.lexists(path):
         raise DescriptionError("robot", f"'{key}' is neither a preset {tuple(presets)} nor an existing file")
-    text = path.read_text()
     try:
-        if path.suffix.lower() == ".toml":
-            import tomllib
-            data = tomllib.loads(text)
-        else:
-            import yaml
-            data = yaml.safe_load(text)
-    except Exception as exc:  # parser errors carry line numbers: keep them
-        raise DescriptionError("<file>", f"cannot be parsed: {exc}".replace("\n", " "), str(path)) from None
+        data = parse_description(path)   # regular files only, bounded, strict YAML/TOML
+    except InputError as exc:
+        raise DescriptionError("<file>", exc.reason, str(path)) from None
     if isinstance(data, Mapping) and "preset" in data:
         # ``preset: 3rus`` plus overrides
-        base = presets.get(data["preset"])
+        name = data["preset"]
+        base = presets.get(name) if isinstance(name, str) else None
         if base is None:
-            raise DescriptionError("preset", f"unknown preset {data['preset']!r}", str(path))
+            raise DescriptionError("preset", f"unknown preset {shown(name)} (presets: {tuple(presets)})",
+                                   str(path))
         merged = dict(base)
         merged.update({k: v for k, v in data.items() if k != "preset"})
         data = merged

@@ -9,6 +9,7 @@ use different values (SMC 80/80/Λ 80 vs 400/400/Λ 200).  For the 3PUS the
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Mapping
@@ -16,14 +17,31 @@ from typing import Mapping
 import numpy as np
 
 from ..errors import InputError
+from ..loading import parse_description, real_number, shown, shown_key
+
+
+def _numbers(name, v, what: str):
+    """One number or a list of 3, strictly (no booleans, no strings: "024" is not 3 gains)."""
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    items = list(v) if isinstance(v, (list, tuple)) else [v]
+    if len(items) not in (1, 3) or not all(real_number(x) for x in items):
+        raise InputError(name, f"must be one {what} or a list of 3, got {shown(v)}")
+    return np.broadcast_to(np.array(items, dtype=float), (3,)).copy()
 
 
 def _diag(name, v):
-    a = np.broadcast_to(np.asarray(v, dtype=float), (3,)).copy()
-    if not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise InputError(name, f"must be 3 finite non-negative gains, got {v!r}")
+    a = _numbers(name, v, "finite non-negative gain")
+    if np.any(a < 0):
+        raise InputError(name, f"must be 3 finite non-negative gains, got {shown(v)}")
     a.flags.writeable = False
     return a
+
+
+def _scalar(name, v):
+    if not real_number(v):
+        raise InputError(name, f"must be a finite number, got {shown(v)}")
+    return float(v)
 
 
 @dataclass(frozen=True)
@@ -68,8 +86,8 @@ class SMCGains:
             object.__setattr__(self, n, _diag(n, getattr(self, n)))
         if np.any(self.lam <= 0):
             raise InputError("lam", "Λ must be positive definite (v = ė + Λe is then a stable filter)")
-        if self.switching not in ("arctan", "sign"):
-            raise InputError("switching", f"must be 'arctan' or 'sign', got {self.switching!r}")
+        if not (isinstance(self.switching, str) and self.switching in ("arctan", "sign")):
+            raise InputError("switching", f"must be 'arctan' or 'sign', got {shown(self.switching)}")
 
 
 @dataclass(frozen=True)
@@ -82,9 +100,11 @@ class RBFGains:
     c: np.ndarray
 
     def __post_init__(self):
-        for n in ("k", "lam", "chi", "c"):
-            object.__setattr__(self, n, np.asarray(_diag(n, getattr(self, n)) if n != "c"
-                                                   else np.broadcast_to(np.asarray(self.c, float), (3,))))
+        for n in ("k", "lam", "chi"):
+            object.__setattr__(self, n, _diag(n, getattr(self, n)))
+        object.__setattr__(self, "c", _numbers("c", self.c, "finite centre"))
+        object.__setattr__(self, "eta", _scalar("eta", self.eta))
+        object.__setattr__(self, "gamma", _scalar("gamma", self.gamma))
         if np.any(self.lam <= 0) or np.any(self.chi <= 0):
             raise InputError("gains", "RBF-SMC needs Λ > 0 and widths χ > 0")
         if not (self.eta > 0 and self.gamma > 0):
@@ -129,8 +149,8 @@ def gain_set_names() -> tuple:
 
 def load_gains(controller: str, desc, design_model: int = 1, gains="text"):
     """Gains for ``controller`` from a set name, a YAML file or a mapping."""
-    if controller not in GAIN_TYPES:
-        raise InputError("controller", f"must be one of {tuple(GAIN_TYPES)}, got {controller!r}")
+    if not (isinstance(controller, str) and controller in GAIN_TYPES):
+        raise InputError("controller", f"must be one of {tuple(GAIN_TYPES)}, got {shown(controller)}")
     cls = GAIN_TYPES[controller]
     if isinstance(gains, cls):
         return gains
@@ -140,27 +160,29 @@ def load_gains(controller: str, desc, design_model: int = 1, gains="text"):
         data = _table(desc.family, int(design_model))[gains][controller]
     elif isinstance(gains, (str, Path)):
         path = Path(gains)
-        if not path.exists():
-            raise InputError("gains", f"'{gains}' is neither a gain set {gain_set_names()} nor a file")
-        import yaml
+        if "\0" in str(gains) or not str(gains).strip() or not os.path.lexists(path):
+            raise InputError("gains", f"{shown(str(gains))} is neither a gain set {gain_set_names()} nor a file")
         try:
-            raw = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise InputError("gains", f"{path}: cannot be parsed: {exc}".replace("\n", " ")) from None
+            raw = parse_description(path)    # regular files only, bounded, strict YAML/TOML
+        except InputError as exc:
+            raise InputError("gains", f"{path}: {exc.reason}") from None
         if not isinstance(raw, Mapping):
-            raise InputError("gains", f"{path}: must be a mapping")
+            raise InputError("gains", f"{path}: must be a mapping of gains (or of controller sections)")
         sections = set(raw) & set(GAIN_TYPES)
         if sections and controller not in raw:
             raise InputError("gains", f"{path}: no '{controller}' section (sections: {sorted(sections)})")
         data = raw.get(controller, raw)   # a file may hold several controllers
+        if not isinstance(data, Mapping):
+            raise InputError("gains", f"{path}: section '{controller}' must be a mapping of gains")
     elif isinstance(gains, Mapping):
         data = gains
     else:
-        raise InputError("gains", f"unsupported gains {gains!r}")
+        raise InputError("gains", f"unsupported gains {shown(gains)}")
     known = {f.name for f in fields(cls)}
-    unknown = set(data) - known
+    unknown = [k for k in data if k not in known]
     if unknown:
-        raise InputError("gains", f"unknown gain(s) {sorted(unknown)} for {controller} (known: {sorted(known)})")
+        names = sorted({shown_key(k) for k in unknown})[:5]
+        raise InputError("gains", f"unknown gain(s) {names} for {controller} (known: {sorted(known)})")
     try:
         return cls(**data)
     except TypeError as exc:

@@ -23,14 +23,18 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_open
 from ..errors import InputError
-from .sampled import Trajectory
+from ..loading import read_text
+from .sampled import MAX_SAMPLES, Trajectory
 from .smoothing import MIN_SAMPLES, spline_derivatives
 
 POSITION = ("x", "y", "z")
 VELOCITY = ("dx", "dy", "dz")
 ACCELERATION = ("ddx", "ddy", "ddz")
 COLUMNS = ("t",) + POSITION + VELOCITY + ACCELERATION
+MAX_FILE_BYTES = 1 << 30       # ~5 million rows of ten full-precision columns
+WRITE_BLOCK_ROWS = 20_000
 
 
 class TrajectoryFileError(InputError):
@@ -56,15 +60,18 @@ def write_csv(traj: Trajectory, path) -> Path:
         raise InputError("trajectory", f"must be a Trajectory, got {type(traj).__name__}")
     path = Path(path)
     data = np.column_stack((traj.t, traj.P, traj.dP, traj.ddP))
-    buf = io.StringIO()
-    buf.write(",".join(COLUMNS) + "\n")
-    for row in data.tolist():
-        buf.write(",".join(map(repr, row)) + "\n")
-    try:
-        path.write_text(buf.getvalue())
-    except OSError as exc:
-        raise InputError(str(path), f"cannot be written: {exc.strerror or exc}") from None
+    # atomic (the old file survives a failure) and streamed in blocks (bounded memory)
+    with atomic_open(path, "w", newline="") as fh:
+        fh.write(",".join(COLUMNS) + "\n")
+        for a in range(0, len(data), WRITE_BLOCK_ROWS):
+            fh.write("".join(",".join(map(repr, row)) + "\n" for row in data[a:a + WRITE_BLOCK_ROWS].tolist()))
     return path
+
+
+def _shown_header(names) -> str:
+    """The header for a message: column names only, never other text (the file may not be a CSV)."""
+    shown = [n if n in COLUMNS or (len(n) <= 16 and n.isidentifier()) else "?" for n in names[:12]]
+    return ",".join(shown) + (f",... ({len(names)} fields)" if len(names) > 12 else "")
 
 
 def _header(path, row, line):
@@ -74,11 +81,12 @@ def _header(path, row, line):
         if name == "":
             raise TrajectoryFileError(path, f"header field {i + 1} is empty", line)
         if name in index:
-            raise TrajectoryFileError(path, "appears twice in the header", line, column=name)
+            raise TrajectoryFileError(path, "appears twice in the header", line,
+                                      column=name if name.isidentifier() and len(name) <= 16 else "?")
         index[name] = i
     for name in ("t",) + POSITION:
         if name not in index:
-            raise TrajectoryFileError(path, f"required column is missing (header: {','.join(names)})",
+            raise TrajectoryFileError(path, f"required column is missing (header: {_shown_header(names)})",
                                       line, column=name)
     for group in (VELOCITY, ACCELERATION):
         present = [g for g in group if g in index]
@@ -98,11 +106,9 @@ def read_csv(path, noise_m: float | None = None) -> Trajectory:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise TrajectoryFileError(path, "does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TrajectoryFileError(path, f"cannot be read: {exc}") from None
+        text = read_text(path, MAX_FILE_BYTES)   # regular files only, bounded, strict UTF-8
+    except InputError as exc:
+        raise TrajectoryFileError(path, exc.reason) from None
     reader = csv.reader(io.StringIO(text))
     names = index = None
     rows, lines = [], []
@@ -115,6 +121,9 @@ def read_csv(path, noise_m: float | None = None) -> Trajectory:
                 continue
             rows.append(row)
             lines.append(reader.line_num)
+            if len(rows) > MAX_SAMPLES:
+                raise TrajectoryFileError(path, f"has more than {MAX_SAMPLES} data rows (the limit)",
+                                          reader.line_num)
     except csv.Error as exc:
         raise TrajectoryFileError(path, f"is not valid CSV: {exc}", reader.line_num) from None
     if names is None:

@@ -9,6 +9,10 @@ import numpy as np
 from ..errors import InputError
 from .paths import default_duration
 
+# The most samples one request may ask for: 10 columns of 8-byte floats make
+# 400 MB, about 1.4 h at 1 kHz.  Longer runs are split into windows.
+MAX_SAMPLES = 5_000_000
+
 
 def _first_bad(mask) -> int:
     return int(np.argwhere(mask)[0, 0])
@@ -102,10 +106,12 @@ def sample(path, duration: float | None = None, rate_hz: float = 1000.0, t0: flo
     if rate_hz <= 0:
         raise InputError("rate_hz", f"must be > 0, got {rate_hz!r}")
     steps = duration * rate_hz
+    if not steps < MAX_SAMPLES:       # also inf (1e300 × 1e300): refused before any rounding
+        raise InputError("duration", f"× rate gives {steps:.6g} samples, more than the limit of {MAX_SAMPLES}")
     # the 1e-9 keeps an exact grid multiple, formed with rounding error, from gaining a sample
     n = (math.ceil(steps - 1e-9) if round_up else int(round(steps))) + 1
-    if n > 50_000_000:
-        raise InputError("duration", f"× rate gives {n} samples; more than 5e7 is refused")
+    if n > MAX_SAMPLES:
+        raise InputError("duration", f"× rate gives {n} samples, more than the limit of {MAX_SAMPLES}")
     t = t0 + np.arange(n) / float(rate_hz)
     P, dP, ddP = path.evaluate(t)
     return Trajectory(t, P, dP, ddP)

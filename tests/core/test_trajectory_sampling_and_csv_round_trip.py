@@ -242,11 +242,11 @@ def test_good_file_reference_for_the_bad_cases(tmp_path):
 def test_missing_and_unreadable_files(tmp_path):
     with pytest.raises(TrajectoryFileError, match="does not exist"):
         read_csv(tmp_path / "nope.csv")
-    with pytest.raises(TrajectoryFileError, match="cannot be read"):
-        read_csv(tmp_path)  # a directory
+    with pytest.raises(TrajectoryFileError, match="is a directory; a regular file is needed"):
+        read_csv(tmp_path)
     bad = tmp_path / "latin1.csv"
     bad.write_bytes(b"t,x,y,z\n0,\xe9,0,0\n")
-    with pytest.raises(TrajectoryFileError, match="cannot be read"):
+    with pytest.raises(TrajectoryFileError, match="is not UTF-8 text"):
         read_csv(bad)
     with pytest.raises(InputError, match="cannot be written"):
         write_csv(_traj(), tmp_path / "no" / "such" / "dir.csv")
