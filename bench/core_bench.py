@@ -16,9 +16,12 @@ import time
 import numpy as np
 
 from delta_core import load_robot
+from delta_core.progress import Progress
 from delta_core.dynamics import inverse_dynamics, inverse_dynamics_point, matrices, projection
 from delta_core.kinematics import inverse_kinematics
 from delta_core.kinematics.newton import trajectory_ik
+
+from .results import Report
 
 
 def circle(desc, n, T=1.0):
@@ -56,6 +59,7 @@ def literal_loop(desc, t, P, dP, ddP):
 def main() -> None:
     N = 100_000
     rows = []
+    bar = Progress("core bench")
     for name in ("3rus", "3pus"):
         d = load_robot(name)
         t, P, dP, ddP = circle(d, N)
@@ -65,8 +69,8 @@ def main() -> None:
         for m in (1, 2):
             tid = timed(lambda: inverse_dynamics(d, P, dP, ddP, model=m))
             rows.append((name, f"batched IK + inverse dynamics, model {m}", N / tid, "samples/s"))
-            sys.stderr.write(f"\r{name} model {m} done ")
-    sys.stderr.write("\n")
+            bar.update((2 * (name == "3pus") + m) / 4, f"{name} model {m}")
+    bar.close()
     d = load_robot("3rus")
     t, P, dP, ddP = circle(d, 2000)
     lat, lat_np = [], []
@@ -85,8 +89,19 @@ def main() -> None:
     # same numbers either way: the literal loop is the reference of the batched route
     ref = literal_loop(d, tl, Pl, dPl, ddPl)
     fast = inverse_dynamics(d, Pl, dPl, ddPl, model=1).tau
+    rep = Report("core", "Numeric core: kinematics and inverse dynamics")
     for r in rows:
         print(f"{r[0]:5s}  {r[1]:42s} {r[2]:12,.0f} {r[3]}")
+        aim = (">=", 100_000) if "model 1" in r[1] else None
+        rep.add(f"{r[1]}, {r[0].upper()}", r[2], r[3], aim=aim)
+    rep.add("single-sample IK + model-1 inverse dynamics (compiled), 3RUS, median",
+            1e6 * statistics.median(lat), "µs", aim=("<=", 200),
+            baseline=f"{1e6 * statistics.median(lat_np):.0f} µs through the batched numpy route",
+            note=f"p90 {1e6 * np.percentile(lat, 90):.0f} µs")
+    rep.add("batched model-1 ID ÷ the thesis's literal loop, 3RUS", lit / bat, "×", aim=(">=", 50),
+            baseline=f"literal loop {1 / lit:,.0f} samples/s",
+            note=f"max |Δτ| {np.abs(ref - fast).max():.1e} N·m")
+    rep.save()
     print(f"3rus   single-sample IK + model-1 inverse dynamics, median latency: "
           f"{1e6 * statistics.median(lat):.1f} µs compiled (p90 {1e6 * np.percentile(lat, 90):.1f} µs), "
           f"{1e6 * statistics.median(lat_np):.1f} µs through the batched numpy route")
