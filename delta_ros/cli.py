@@ -18,9 +18,33 @@ def _node_main(name: str):
     return importlib.import_module(f"delta_ros.nodes.{name}").main
 
 
+PARAMS_FILE_MAX_BYTES = 1 << 20
+
+
 def _fail(msg: str) -> int:
-    print(f"delta-ros: {msg}", file=sys.stderr)
+    print(f"delta-ros: {' '.join(str(msg).split())}", file=sys.stderr)
     return 2
+
+
+def _check_params_files(ros_args) -> str | None:
+    """Why a ``--params-file`` of ``ros_args`` cannot be used, or None.
+
+    Checked here so that a missing file, a directory or a FIFO is one clear
+    line before rcl starts (rcl's own error is a C-level traceback).
+    """
+    from delta_core.errors import InputError
+    from delta_core.loading import read_bytes
+
+    for k, a in enumerate(ros_args):
+        if a != "--params-file":
+            continue
+        if k + 1 >= len(ros_args):
+            return "--params-file needs a file name"
+        try:
+            read_bytes(ros_args[k + 1], PARAMS_FILE_MAX_BYTES)
+        except InputError as exc:
+            return f"--params-file {exc}"
+    return None
 
 
 def main(argv=None) -> int:
@@ -40,6 +64,9 @@ def main(argv=None) -> int:
             return _fail(f"node: unknown node '{name}' (known: {', '.join(NODE_NAMES)})")
         if ros_args and ros_args[0] != "--ros-args":
             return _fail(f"node: unexpected argument '{ros_args[0]}' (node options go after --ros-args)")
+        bad = _check_params_files(ros_args)
+        if bad:
+            return _fail(f"node: {name}: {bad}")
         return _node_main(name)([f"delta-ros-{name}", *ros_args])
     if cmd == "run":
         from .runner import main as run_main

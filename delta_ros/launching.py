@@ -22,13 +22,17 @@ def run_node(node_cls, args=None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: BLE001 -- e.g. a --params-file rcl cannot read
+        print(f"delta-ros: {node_cls.NAME}: cannot start: {' '.join(str(exc).split())[:300]}", file=sys.stderr)
+        return 2
     node = None
     try:
         try:
             node = node_cls()
         except DeltaError as exc:
-            print(f"delta-ros: {node_cls.NAME}: {exc}", file=sys.stderr)
+            print(f"delta-ros: {node_cls.NAME}: {' '.join(str(exc).split())}", file=sys.stderr)
             return 2
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -17,7 +17,7 @@ import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
-from delta_core.errors import DeltaError
+from delta_core.errors import DeltaError, DescriptionError
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
@@ -172,6 +172,32 @@ class Param:
         return None
 
 
+MAX_REASON_CHARS = 400
+
+
+def _reason(exc: Exception, with_name: bool = True) -> str:
+    """Why a set was refused, on one bounded line, for any DDS peer to read.
+
+    The suite's typed errors name the field and the problem and never quote a
+    file's content; anything else (a bug, an OSError) is named by its type
+    only, since its text may quote what it read.
+    """
+    if isinstance(exc, DeltaError):
+        text = (str(exc) if with_name else getattr(exc, "reason", None) or str(exc))
+    elif isinstance(exc, OSError):
+        text = f"cannot be used: {exc.strerror or type(exc).__name__}"
+    elif isinstance(exc, MemoryError):
+        text = "needs more memory than there is (a smaller request)"
+    else:
+        text = f"cannot be used ({type(exc).__name__})"
+    return _bounded(text)
+
+
+def _bounded(text: str) -> str:
+    text = " ".join(text.split())
+    return text if len(text) <= MAX_REASON_CHARS else text[:MAX_REASON_CHARS - 1] + "…"
+
+
 def _plain(value):
     """Parameter values as plain Python: arrays become tuples."""
     if isinstance(value, (str, bool, int, float)) or value is None:
@@ -217,10 +243,12 @@ class ParameterSet:
                 raise ParameterError(p.name, reason)
         try:
             config = build(dict(values))
-        except (DeltaError, ValueError, TypeError) as exc:
+        except Exception as exc:  # noqa: BLE001 -- any refusal (or bug) is one typed line
+            if isinstance(exc, DescriptionError):     # the robot file: its message names file and field
+                raise ParameterError("robot", _reason(exc)) from None
             name = (getattr(exc, "name", None) or getattr(exc, "field", None)
                     or getattr(exc, "what", None) or "parameters")
-            raise ParameterError(name, getattr(exc, "reason", None) or str(exc)) from None
+            raise ParameterError(name, _reason(exc, with_name=False)) from None
         self.values = values
         apply(config)
         node.add_on_set_parameters_callback(self._on_set)
@@ -239,7 +267,7 @@ class ParameterSet:
             value = _plain(prm.value)
             reason = spec.check(value)
             if reason:
-                return SetParametersResult(successful=False, reason=f"{prm.name}: {reason}")
+                return SetParametersResult(successful=False, reason=_bounded(f"{prm.name}: {reason}"))
             changes[prm.name] = value
         if not changes:
             return SetParametersResult(successful=True)
@@ -247,8 +275,8 @@ class ParameterSet:
         values.update(changes)
         try:
             config = self._build(dict(values))
-        except (DeltaError, ValueError, TypeError) as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
+        except Exception as exc:  # noqa: BLE001 -- refused, and the node keeps running
+            return SetParametersResult(successful=False, reason=_reason(exc))
         self._pending = (values, config)
         return SetParametersResult(successful=True)
 

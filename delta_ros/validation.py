@@ -64,6 +64,22 @@ def float_array(values, length: int, field: str, allow_empty: bool = False) -> n
     return a
 
 
+def within_joint_limits(x, desc, field: str = "points") -> None:
+    """Refuse joint positions ``x`` (N, 3) or (3,) outside the robot's joint limits.
+
+    A target the arm must never chase is refused where it enters, before a
+    controller holds torque against it or a board is asked to move.
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    lo, hi = desc.joint_limits
+    bad = (x < lo) | (x > hi)
+    if bad.any():
+        k, j = map(int, np.argwhere(bad)[0])
+        where = f"{field}[{k}].positions[{j}]" if field == "points" else f"{field}[{j}]"
+        raise MessageError(where, f"{x[k, j]:.6g} {desc.joint_unit} is outside the joint limits "
+                           f"[{lo:g}, {hi:g}] of {desc.joint_names[j]}", "content")
+
+
 def finite_vector(vec, field: str) -> np.ndarray:
     """A geometry_msgs Vector3/Point as a finite (3,) array."""
     a = np.array((vec.x, vec.y, vec.z), dtype=float)

@@ -36,7 +36,7 @@ import numpy as np
 
 from . import protocol as P
 from .axis import BoardConfig
-from .errors import BoardFaultError, HardwareError, LinkError, LinkLostError, ProtocolError
+from .errors import BoardFaultError, HardwareError, JointLimitError, LinkError, LinkLostError, ProtocolError
 from .framing import MAX_PAYLOAD
 from .joint_trajectory import JointTrajectory
 from .link import ClockSync, Link, check_reply
@@ -470,10 +470,23 @@ class Board:
                     raise HardwareError("home(): give q or steps (no robot description to take the home pose from)")
                 from delta_core.kinematics import inverse_kinematics
                 q = inverse_kinematics(self.robot, np.asarray(self.robot.home, float)).q
+            self._check_declared(np.asarray(q, dtype=float))
             steps = np.floor(self.config.to_steps(q) + 0.5).astype(np.int64)
         for k, s in enumerate(steps):
             self._req("set_position", axis=k, position=int(s))
         return self.status()
+
+    def _check_declared(self, q) -> None:
+        """A declared position must be a pose the robot can be in: within the joint limits."""
+        if q.shape != (3,) or not np.all(np.isfinite(q)):
+            raise HardwareError(f"home(): q must be 3 finite joint values, got {q.tolist()}")
+        if self.robot is None:
+            return
+        lo, hi = self.robot.joint_limits
+        for j, v in enumerate(q):
+            if not lo <= v <= hi:
+                raise JointLimitError("declared home position is outside the joint limits", joint=j,
+                                      value=float(v), limit=float(hi if v > hi else lo), unit=self.robot.joint_unit)
 
     def status(self) -> BoardStatus:
         m = self._req("get_status")

@@ -23,6 +23,9 @@ import numpy as np
 
 from delta_core.errors import DeltaError
 
+MIN_BAUD, MAX_BAUD = 300, 4_000_000     # what a USB serial adapter can be asked for
+MAX_MOVE_S = 3600.0                     # one rest-to-rest move; longer ones are a typo
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit status 2
@@ -47,6 +50,23 @@ def _pos(s):
         raise argparse.ArgumentTypeError(f"'{s}' is not a number") from None
     if not (math.isfinite(v) and v > 0):
         raise argparse.ArgumentTypeError(f"{v} must be a positive number")
+    return v
+
+
+def _baud(s):
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{s}' is not a whole number of baud") from None
+    if not MIN_BAUD <= v <= MAX_BAUD:
+        raise argparse.ArgumentTypeError(f"{v} is outside {MIN_BAUD}..{MAX_BAUD} baud")
+    return v
+
+
+def _move_time(s):
+    v = _pos(s)
+    if v > MAX_MOVE_S:
+        raise argparse.ArgumentTypeError(f"{v:g} s is longer than the limit of {MAX_MOVE_S:g} s for one move")
     return v
 
 
@@ -77,7 +97,7 @@ def build_parser():
 
     def port(sp):
         sp.add_argument("--port", required=True, help="serial device or the emulator's /dev/pts/N")
-        sp.add_argument("--baud", type=int, default=115200)
+        sp.add_argument("--baud", type=_baud, default=115200)
         sp.add_argument("--json", action="store_true")
 
     port(sub.add_parser("info", help="identify the board"))
@@ -94,7 +114,7 @@ def build_parser():
     port(m)
     m.add_argument("--robot", default="3rus")
     m.add_argument("--joints", nargs=3, type=_finite, required=True, metavar=("Q1", "Q2", "Q3"))
-    m.add_argument("--time", type=_pos, required=True, help="move time in s")
+    m.add_argument("--time", type=_move_time, required=True, help=f"move time in s (at most {MAX_MOVE_S:g})")
     m.add_argument("--time-scale", action="store_true", help="slow down (with a warning) instead of refusing")
     r = sub.add_parser("run", help="stream a joint trajectory CSV (t,q1,q2,q3[,dq..,ddq..])")
     port(r)
@@ -280,16 +300,30 @@ COMMANDS = dict(emulate=cmd_emulate, info=cmd_info, status=cmd_status, home=cmd_
                 move=cmd_move, run=cmd_run)
 
 
+def _fail(text: str, status: int = 2) -> int:
+    sys.stderr.write(f"delta-hw: {' '.join(str(text).split())}\n")
+    return status
+
+
 def main(argv=None) -> int:
+    """Every error a user can cause: exit 2 and one line; a bug: exit 1 and one line."""
     args = build_parser().parse_args(argv)
     try:
         return COMMANDS[args.cmd](args)
-    except (DeltaError, OSError) as exc:
-        msg = " ".join(str(exc).split())
-        sys.stderr.write(f"delta-hw: error: {msg}\n")
-        return 2
+    except DeltaError as exc:
+        return _fail(f"error: {exc}")
+    except OSError as exc:      # a port that cannot be opened, a file that cannot be read
+        where = f" '{exc.filename}'" if getattr(exc, "filename", None) else ""
+        return _fail(f"error: cannot access{where}: {exc.strerror or exc}")
+    except MemoryError:
+        return _fail("error: not enough memory for this request (a shorter move or trajectory)")
+    except (OverflowError, UnicodeError) as exc:
+        what = "a number is too large" if isinstance(exc, OverflowError) else "text cannot be decoded"
+        return _fail(f"error: {what} ({type(exc).__name__})")
     except KeyboardInterrupt:
         return 130
+    except Exception as exc:  # noqa: BLE001 -- a bug: still one line
+        return _fail(f"internal error: {type(exc).__name__}: {exc}", 1)
 
 
 if __name__ == "__main__":

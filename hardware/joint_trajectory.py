@@ -10,6 +10,7 @@ board must reproduce (never late, at most ``max_early_s`` early).
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -143,11 +144,19 @@ class JointTrajectory:
 
         The core's inverse-dynamics CSV (t,x,y,z,q1..,dq1..,ddq1..,tau1..) works as is.
         """
+        from delta_core.errors import InputError
+        from delta_core.loading import read_text
+        from delta_core.trajectory.csvio import MAX_FILE_BYTES
+
         p = Path(path)
-        if not p.is_file():
-            raise TrajectoryInputError(f"trajectory file '{p}' does not exist")
-        with p.open(newline="") as fh:
-            rows = list(csv.reader(fh))
+        try:    # regular files only (a FIFO would block), bounded, strict UTF-8
+            text = read_text(p, MAX_FILE_BYTES)
+        except InputError as exc:
+            raise TrajectoryInputError(f"trajectory file '{p}' {exc.reason}") from None
+        try:
+            rows = list(csv.reader(io.StringIO(text)))
+        except csv.Error as exc:
+            raise TrajectoryInputError(f"{p}: is not valid CSV ({exc})") from None
         rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
         if not rows:
             raise TrajectoryInputError(f"{p}: empty file")
@@ -155,7 +164,8 @@ class JointTrajectory:
         need = ["t", "q1", "q2", "q3"]
         missing = [c for c in need if c not in header]
         if missing:
-            raise TrajectoryInputError(f"{p}: missing column(s) {missing} (have {header})")
+            shown = [h if len(h) <= 16 and h.isidentifier() else "?" for h in header[:12]]  # never file content
+            raise TrajectoryInputError(f"{p}: missing column(s) {missing} (have {shown})")
         data = []
         for k, r in enumerate(rows[1:], start=2):
             if len(r) != len(header):

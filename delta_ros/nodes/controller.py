@@ -40,7 +40,8 @@ from ..interpolation import PiecewiseSpline
 from ..launching import run_node
 from ..params import Param, ParameterSet, robot_param
 from ..qos import control_qos, hot_pub_events, hot_sub_events, latched_qos
-from ..validation import MessageError, Refusals, check_age, float_array, joint_indices, stamp_ns
+from ..validation import (MessageError, Refusals, check_age, float_array, joint_indices, stamp_ns,
+                          within_joint_limits)
 
 
 def gain_prefix(controller: str) -> str:
@@ -72,6 +73,7 @@ class ControllerConfig:
     controller: object
     max_state_age_s: float
     hold_without_trajectory: bool
+    max_future_s: float = 1.0
 
 
 def build_config(v) -> ControllerConfig:
@@ -95,7 +97,8 @@ def build_config(v) -> ControllerConfig:
     z = np.zeros(3)
     ctrl.update(0.0, JointTarget(q, z, z), JointMeasurement(q, z))
     ctrl.reset()
-    return ControllerConfig(desc, ctrl, float(v["max_state_age_s"]), bool(v["hold_without_trajectory"]))
+    return ControllerConfig(desc, ctrl, float(v["max_state_age_s"]), bool(v["hold_without_trajectory"]),
+                            float(v["max_future_s"]))
 
 
 class ControllerNode(Node):
@@ -118,6 +121,9 @@ class ControllerNode(Node):
             *gain_params(),
             Param("max_state_age_s", 0.5, "refuse joint states older than this (node clock); 0 = "
                   "no check", low=0.0),
+            Param("max_future_s", 1.0, "refuse joint states stamped more than this ahead of the node "
+                  "clock (one bad stamp is refused alone; the stream after it is not); 0 = no check",
+                  low=0.0),
             Param("hold_without_trajectory", True, "with no trajectory, hold the position found "
                   "(false: send nothing until a trajectory arrives, so a lock-step simulator waits)"),
         ], build_config, self._apply)
@@ -183,6 +189,11 @@ class ControllerNode(Node):
         except MessageError as exc:
             self.refusals.refuse("joint_trajectory", exc)
             return
+        try:
+            within_joint_limits(pts.x, self.cfg.desc)
+        except MessageError as exc:
+            self.refusals.refuse("joint_trajectory", exc)
+            return
         now = self._now_ns()
         start = pts.start_ns if pts.start_ns > 0 else now
         current = self._desired(start)
@@ -221,7 +232,12 @@ class ControllerNode(Node):
             t_ns = stamp_ns(msg.header.stamp)
             if t_ns == 0 and self._t0_ns is None and not self.get_parameter("use_sim_time").value:
                 raise MessageError("header.stamp", "is zero (unset)", "stamp")
-            check_age(t_ns, self.get_clock().now().nanoseconds, self.cfg.max_state_age_s)
+            now_ns = self.get_clock().now().nanoseconds
+            check_age(t_ns, now_ns, self.cfg.max_state_age_s)
+            if self.cfg.max_future_s > 0 and (t_ns - now_ns) * 1e-9 > self.cfg.max_future_s:
+                # refused alone: _last_ns keeps the last good stamp, so later good states pass
+                raise MessageError("header.stamp", f"is {(t_ns - now_ns) * 1e-9:.6g} s ahead of the node "
+                                   f"clock (limit max_future_s = {self.cfg.max_future_s:g} s)", "stamp")
             if self._last_ns is not None and t_ns < self._last_ns:
                 raise MessageError("header.stamp", f"went backwards ({(self._last_ns - t_ns) * 1e-9:.6g} s "
                                    "before the last state; call ~/reset after restarting a simulation)",

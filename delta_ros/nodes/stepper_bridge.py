@@ -36,6 +36,7 @@ from delta_core import load_robot
 from delta_core.errors import DeltaError
 
 from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
@@ -48,7 +49,7 @@ from ..convert import parse_joint_trajectory
 from ..launching import run_node
 from ..params import Param, ParameterSet, robot_param
 from ..qos import control_qos, latched_qos
-from ..validation import MessageError, Refusals, float_array
+from ..validation import MessageError, Refusals, float_array, within_joint_limits
 
 
 @dataclass(frozen=True)
@@ -259,6 +260,18 @@ class StepperBridgeNode(LifecycleNode):
         if self.params["autostart"] and self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
             self.trigger_activate()
 
+    def _LifecycleNodeMixin__change_state(self, transition_id: int) -> TransitionCallbackReturn:
+        """rclpy's change_state service raises out of the executor for a transition the current
+        state does not have (activate by id before configure), which would end the node:
+        refuse such a request (success = false) with a clear log line instead."""
+        try:
+            return super()._LifecycleNodeMixin__change_state(transition_id)
+        except _rclpy.RCLError:
+            state = self._state_machine.current_state[1]
+            self.get_logger().error(f"lifecycle transition id {transition_id} refused: it is not available "
+                                    f"in state '{state}' (configure first, then activate)")
+            return TransitionCallbackReturn.FAILURE
+
     def _apply(self, cfg: BridgeConfig) -> None:
         self.cfg = cfg            # port/robot changes take effect at the next configure
 
@@ -332,6 +345,11 @@ class StepperBridgeNode(LifecycleNode):
         except MessageError as exc:
             self.refusals.refuse("joint_trajectory", exc)
             return
+        try:
+            within_joint_limits(pts.x, self.cfg.desc)
+        except MessageError as exc:
+            self.refusals.refuse("joint_trajectory", exc)
+            return
         if pts.empty:
             self.worker.pending = []
             self.worker.post(lambda b: b.stop())
@@ -348,6 +366,8 @@ class StepperBridgeNode(LifecycleNode):
         from hardware import JointTrajectory as HwTrajectory
         try:
             q = float_array(msg.data, 3, "data")
+            if self.cfg is not None:
+                within_joint_limits(q, self.cfg.desc, "data")
         except MessageError as exc:
             self.refusals.refuse("position_commands", exc)
             return

@@ -80,6 +80,9 @@ def build_path(desc, v):
     return PointToPoint(start, end, v["max_velocity_m_s"], v["max_acceleration_m_s2"])
 
 
+MAX_POINTS_PER_MESSAGE = 200_000     # ~40 MB of MultiDOFJointTrajectory; windows stream longer paths
+
+
 def build_config(v) -> GeneratorConfig:
     desc = load_robot(v["robot"])
     path = build_path(desc, v)
@@ -105,6 +108,11 @@ def build_config(v) -> GeneratorConfig:
     if duration == 0.0 and not v["forever"]:
         raise ValueError("a path without duration or period needs duration_s > 0 (or forever with "
                          "window_s > 0)")
+    per_message = rate * (v["window_s"] or duration)
+    if not per_message <= MAX_POINTS_PER_MESSAGE:      # bounded work and message size
+        raise ValueError(f"sample_rate_hz × {'window_s' if v['window_s'] else 'duration_s'} asks for "
+                         f"{per_message:.6g} points in one message, more than the limit of "
+                         f"{MAX_POINTS_PER_MESSAGE} (send windows: window_s > 0)")
     return GeneratorConfig(desc, path, seconds_to_ns(duration), period_ns, window_ns, lead_ns,
                            v["frame_id"], v["max_velocity_m_s"], v["max_acceleration_m_s2"],
                            v["autostart"], seconds_to_ns(v["start_delay_s"]))

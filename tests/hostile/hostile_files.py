@@ -59,6 +59,8 @@ def make_all(folder: Path) -> dict:
     out["dev_zero"] = "/dev/zero"
     out["missing"] = str(folder / "no-such-file.yaml")
     out["nul_in_name"] = "x\0y.yaml"
+    (folder / "good.yaml").write_text("preset: 3rus\n")      # a good file, for "still accepts"
+    out["good_robot"] = str(folder / "good.yaml")
     return out
 
 
