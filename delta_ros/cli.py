@@ -47,6 +47,21 @@ def _check_params_files(ros_args) -> str | None:
     return None
 
 
+def _guarded(fn, args) -> int:
+    """``fn(args)`` with whatever escapes it on one line: exit 2 for input-made errors, 1 for bugs."""
+    try:
+        return fn(args)
+    except OSError as exc:
+        where = f" '{exc.filename}'" if getattr(exc, "filename", None) else ""
+        return _fail(f"error: cannot access{where}: {exc.strerror or type(exc).__name__}")
+    except (MemoryError, OverflowError, UnicodeError) as exc:
+        return _fail(f"error: the request cannot be handled ({type(exc).__name__})")
+    except Exception as exc:  # noqa: BLE001 -- a bug: still one line
+        print(f"delta-ros: internal error: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}",
+              file=sys.stderr)
+        return 1
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):
@@ -67,10 +82,10 @@ def main(argv=None) -> int:
         bad = _check_params_files(ros_args)
         if bad:
             return _fail(f"node: {name}: {bad}")
-        return _node_main(name)([f"delta-ros-{name}", *ros_args])
+        return _guarded(_node_main(name), [f"delta-ros-{name}", *ros_args])
     if cmd == "run":
         from .runner import main as run_main
-        return run_main(rest)
+        return _guarded(run_main, rest)
     return _fail(f"unknown command '{cmd}' (use node, nodes or run)")
 
 

@@ -46,6 +46,10 @@ def plot_run(monitor, summary: dict, path) -> Path:
     fig.tight_layout()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    from delta_core.atomic import atomic_path
+    try:
+        with atomic_path(out) as tmp:       # a failed save keeps the old figure
+            fig.savefig(tmp, dpi=110, format=out.suffix.lstrip(".").lower() or "png")
+    finally:
+        plt.close(fig)
     return out

@@ -123,7 +123,10 @@ class McapRecorder:
 
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "wb")
+        # written beside the target and renamed by close(): no half-written recording is ever
+        # seen under the name, and an older recording stays until the new one is complete
+        self._part = self.path.with_name(f".{self.path.name}.{os.getpid()}.part")
+        self._file = open(self._part, "wb")
         self._writer = Writer(self._file, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library="delta_ros")
         self._channels = {}
@@ -169,3 +172,4 @@ class McapRecorder:
         self._thread.join()
         self._writer.finish()
         self._file.close()
+        os.replace(self._part, self.path)

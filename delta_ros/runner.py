@@ -44,6 +44,9 @@ class RunError(DeltaError, RuntimeError):
     """The run could not be started or did not complete."""
 
 
+MAX_CYCLES = 1_000_000      # one run: ~17 min at 1 kHz, and bounded logs in memory
+
+
 @dataclass(frozen=True)
 class RunOptions:
     mode: str = "sim"
@@ -83,6 +86,9 @@ class RunOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise RunError(f"--{name.split('_')[0]} must be a positive number, got {v!r}")
+        if not self.duration_s * self.rate_hz <= MAX_CYCLES:    # bounded work, refused up front
+            raise RunError(f"--duration × --rate asks for {self.duration_s * self.rate_hz:.6g} control "
+                           f"cycles, more than the limit of {MAX_CYCLES}")
         if self.mode == "hardware" and not self.port:
             raise RunError("hardware mode needs --port DEV (the Main board's serial port)")
         if self.mode == "hardware" and self.clock == "sim":

@@ -82,7 +82,10 @@ def test_node_start_up_with_hostile_input_is_one_line_exit_2(ros_domain, hostile
               for c in ("missing", "directory", "fifo", "dev_zero")]
     cases += [["node", "controller", "--ros-args", "-p", f"gains:={hostile['secret_yaml']}"],
               ["node", "trajectory_generator", "--ros-args", "-p", "sample_rate_hz:=20000.0",
-               "-p", "duration_s:=100000.0"]]
+               "-p", "duration_s:=100000.0"],
+              ["run", "sim", "--duration", "1e9", "--quiet"], ["run", "sim", "--rate", "1e300", "--quiet"],
+              ["run", "sim", "--robot", hostile["directory"], "--duration", "0.2", "--quiet"],
+              ["run", "sim", "--gains", hostile["secret_lines"], "--duration", "0.2", "--quiet"]]
     for r in run_cases("delta_ros.cli", cases, timeout=120):
         assert_refused(r)
         assert secret_free(r["stderr"]), r["stderr"]
