@@ -247,7 +247,14 @@ def shown(value) -> str:
         except OverflowError:
             return "an integer too large for a float"
     if isinstance(value, str):
-        return repr(value) if len(value) <= 24 and value.isprintable() else f"a string of {len(value)} characters"
+        if len(value) > 24 or not value.isprintable():
+            return f"a string of {len(value)} characters"
+        try:
+            float(value)
+        except ValueError:
+            return repr(value)
+        # YAML 1.1 reads 1e3 (no dot) as text, and '0.5' is text by its quotes
+        return f"the text {value!r}, not a number (write it unquoted, with a dot and a signed exponent: 1.0e+3)"
     if isinstance(value, (list, tuple)):
         return f"a list of {len(value)} items"
     if isinstance(value, dict):

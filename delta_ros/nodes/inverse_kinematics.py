@@ -11,6 +11,8 @@ leg, an ERROR on /diagnostics, and nothing published.  An empty trajectory
 """
 from __future__ import annotations
 
+import numpy as np
+
 from delta_core import load_robot
 from delta_core.errors import InputError, KinematicsError
 from delta_core.kinematics import inverse_kinematics
@@ -95,6 +97,12 @@ class InverseKinematicsNode(Node):
         except InputError as exc:
             self._refuse(exc, "content")
             return
+        for what, a in (("velocities", ik.dq), ("accelerations", ik.ddq)):
+            if a is not None and not np.all(np.isfinite(a)):    # finite input, overflowing result
+                k = int(np.argwhere(~np.isfinite(np.asarray(a, float)))[0, 0])
+                self._refuse(f"whole trajectory of {pts.t_ns.size} points refused: the joint {what} are "
+                             f"not finite at sample {k} (platform rates too large)", "finite", sample=k)
+                return
         out = joint_trajectory_msg(names, pts.start_ns, pts.t_ns, ik.q,
                                    None if pts.dx is None else ik.dq,
                                    None if pts.ddx is None else ik.ddq, frame_id=msg.header.frame_id)
