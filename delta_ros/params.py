@@ -178,12 +178,15 @@ MAX_REASON_CHARS = 400
 def _reason(exc: Exception, with_name: bool = True) -> str:
     """Why a set was refused, on one bounded line, for any DDS peer to read.
 
-    The suite's typed errors name the field and the problem and never quote a
-    file's content; anything else (a bug, an OSError) is named by its type
-    only, since its text may quote what it read.
+    The suite's typed errors (and the build functions' ValueErrors) name the
+    field and the problem and never quote a file's content; anything else (a
+    bug, an OSError) is named by its type only, since its text may quote what
+    it read.
     """
     if isinstance(exc, DeltaError):
         text = (str(exc) if with_name else getattr(exc, "reason", None) or str(exc))
+    elif isinstance(exc, (ValueError, TypeError)) and not isinstance(exc, UnicodeError):
+        text = str(exc)             # the build functions' own refusals (the loaders raise typed errors)
     elif isinstance(exc, OSError):
         text = f"cannot be used: {exc.strerror or type(exc).__name__}"
     elif isinstance(exc, MemoryError):

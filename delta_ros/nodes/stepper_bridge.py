@@ -49,7 +49,7 @@ from ..convert import parse_joint_trajectory
 from ..launching import run_node
 from ..params import Param, ParameterSet, robot_param
 from ..qos import control_qos, latched_qos
-from ..validation import MessageError, Refusals, float_array, within_joint_limits
+from ..validation import MessageError, Refusals, float_array
 
 
 @dataclass(frozen=True)
@@ -345,11 +345,6 @@ class StepperBridgeNode(LifecycleNode):
         except MessageError as exc:
             self.refusals.refuse("joint_trajectory", exc)
             return
-        try:
-            within_joint_limits(pts.x, self.cfg.desc)
-        except MessageError as exc:
-            self.refusals.refuse("joint_trajectory", exc)
-            return
         if pts.empty:
             self.worker.pending = []
             self.worker.post(lambda b: b.stop())
@@ -366,8 +361,6 @@ class StepperBridgeNode(LifecycleNode):
         from hardware import JointTrajectory as HwTrajectory
         try:
             q = float_array(msg.data, 3, "data")
-            if self.cfg is not None:
-                within_joint_limits(q, self.cfg.desc, "data")
         except MessageError as exc:
             self.refusals.refuse("position_commands", exc)
             return

@@ -129,11 +129,12 @@ def test_the_controller_refuses_targets_outside_the_limits_and_a_future_stamp_al
     assert np.abs(np.array(efforts[-1].data)).max() < 50.0
 
 
-def test_the_bridge_refuses_activate_before_configure_and_targets_outside_the_limits(spinner, ros_context):
-    node = spinner.add(StepperBridgeNode(context=ros_context))
+def test_the_bridge_refuses_a_transition_its_state_lacks_and_keeps_running(spinner, ros_context):
+    """(Its targets beyond the joint limits are refused by the planner before anything moves:
+    tests/ros/test_stepper_bridge_lifecycle_drives_the_board_emulator.py.)"""
+    spinner.add(StepperBridgeNode(context=ros_context))
     drv = Driver(ros_context)
     spinner.add(drv.node)
-    targets = drv.publisher(Float64MultiArray, "position_commands")
     change = drv.node.create_client(ChangeState, "/stepper_bridge/change_state")
     get = drv.node.create_client(GetState, "/stepper_bridge/get_state")
     spinner.until(lambda: change.service_is_ready() and get.service_is_ready(), 10.0, "lifecycle services")
@@ -144,6 +145,3 @@ def test_the_bridge_refuses_activate_before_configure_and_targets_outside_the_li
     fut = get.call_async(GetState.Request())
     spinner.until(fut.done, 10.0, "get_state answered (the node is alive)")
     assert fut.result().current_state.id == State.PRIMARY_STATE_UNCONFIGURED
-    targets.publish(Float64MultiArray(data=[9.0, 9.0, 9.0]))
-    spinner.until(lambda: node.refusals.counts["position_commands"] == 1, 10.0, "target refused")
-    assert "joint limits" in node.refusals.last["position_commands"]
