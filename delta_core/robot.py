@@ -28,7 +28,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import DescriptionError, InputError
+from .errors import DescriptionError, InputError, KinematicsError
+from .kinematics import check_pose
 from .loading import parse_description, real_number, shown, shown_key
 
 FAMILIES = ("rus", "pus")
@@ -145,8 +146,6 @@ class RobotDescription:
         elif not isinstance(self.drive, Drive):
             raise DescriptionError("drive", f"must be a mapping of drive fields, got {shown(self.drive)}", src)
         # A description whose home pose is unreachable is useless: refuse it now.
-        from .kinematics import check_pose  # local: kinematics imports this module
-        from .errors import KinematicsError
         try:
             check_pose(self, np.asarray(self.home, dtype=float))
         except KinematicsError as exc:
