@@ -32,7 +32,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control import load_gains
-from ..dynamics import compiled
 from ..errors import InputError
 from .batch_kernel import run as _run
 
@@ -43,6 +42,14 @@ REASONS = ("", "controller: singular or near-singular measured configuration",
            "plant: singular or near-singular configuration",
            "plant: non-finite state", "platform error above the divergence bound")
 FRICTION_SPEED = 1e-3   # rad/s (m/s): v_c of the smooth Coulomb term tanh(q̇ / v_c)
+
+
+def pack_description(desc) -> np.ndarray:
+    """Description → the kernel's flat parameters (the layout ``batch_kernel`` reads; its own, so that a
+    change of ``dynamics.compiled``'s layout cannot silently break it)."""
+    return np.concatenate(([1.0 if desc.family == "rus" else 0.0, desc.R, desc.r, desc.L1, desc.L2,
+                            desc.m1, desc.m2, desc.mp, desc.g], desc.alpha,
+                           np.asarray(desc.I1, dtype=float).ravel(), np.asarray(desc.I2, dtype=float).ravel()))
 
 
 def pack_gains(controller: str, gains) -> np.ndarray:
@@ -121,7 +128,7 @@ def run_batch(desc, cases, path, duration: float, rate_hz: float = 1000.0, t_fro
     dt, n, t, qd, dqd, ddqd, Pd, P0 = run_setup(desc, path, duration, rate_hz, P0)
     q0 = Plant(desc).initial_state(P0).q
     N = len(cases)
-    pp = np.stack([compiled.pack(c.plant_desc) for c in cases])
+    pp = np.stack([pack_description(c.plant_desc) for c in cases])
     ctrl = np.array([CONTROLLER_CODES[c.controller] for c in cases], dtype=np.int64)
     G = np.stack([pack_gains(c.controller, load_gains(c.controller, desc, c.design_model, c.gains)) for c in cases])
     dm = np.array([int(c.design_model) for c in cases], dtype=np.int64)
@@ -134,7 +141,7 @@ def run_batch(desc, cases, path, duration: float, rate_hz: float = 1000.0, t_fro
     nrec = n if record else 1
     Q, DQ, TAU, X = (np.zeros((N, nrec, 3)) for _ in range(4))
     out = np.zeros((N, 7))
-    _run(compiled.packed(desc), pp, dm, ctrl, G, par, fric, noise, t, qd, dqd, ddqd, Pd, q0, lim, dt,
+    _run(pack_description(desc), pp, dm, ctrl, G, par, fric, noise, t, qd, dqd, ddqd, Pd, q0, lim, dt,
          record, Q, DQ, TAU, X, out)
     div = out[:, 4] > 0
     reason = tuple(REASONS[int(r)] for r in out[:, 6])

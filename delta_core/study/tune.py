@@ -45,12 +45,12 @@ BOUNDS = {
 INFEASIBLE = 1.0      # m: every infeasible candidate scores above this; feasible ones are far below
 
 
-def gains_of(controller: str, x) -> dict:
+def gains_of(controller: str, x, base=None) -> dict:
+    """The searched gains (10**x); RBF-SMC keeps η and the network (χ, c) of ``base`` (a gains object)."""
     names = list(BOUNDS[controller])
     g = {n: float(10.0 ** v) for n, v in zip(names, x)}
     if controller == "rbf-smc":
-        from ..control.gains import RBF_NET
-        g.update(eta=1.1, **{k: list(v) for k, v in RBF_NET.items()})
+        g.update(eta=float(base.eta), chi=[float(v) for v in base.chi], c=[float(v) for v in base.c])
     return g
 
 
@@ -132,9 +132,10 @@ class Objective:
     objective: str
     torque_limit: float | None
     mrange: tuple
+    base: object = None
 
     def __call__(self, x) -> float:
-        g = gains_of(self.controller, x)
+        g = gains_of(self.controller, x, self.base)
         rho = stable_at_rate(self.spec, self.controller, g, self.design_model, self.mrange)
         if not rho < 1.0:
             return INFEASIBLE * (3.0 + min(rho, 10.0))
@@ -229,7 +230,9 @@ def tune(spec: StudySpec, controller: str = "smc", design_model: int = 2, object
         spec = spec.with_(torque_limit=lim)
     rows = all_rows(spec)[: train or spec.runs]
     mr = mass_range(spec, design_model)
-    obj = Objective(spec, tuple(rows), controller, int(design_model), objective, lim, mr)
+    from ..control import load_gains
+    base = load_gains(controller, spec.desc, design_model, "tuned")
+    obj = Objective(spec, tuple(rows), controller, int(design_model), objective, lim, mr, base)
     bounds = list(BOUNDS[controller].values())
     gen = [0]
 
@@ -241,7 +244,7 @@ def tune(spec: StudySpec, controller: str = "smc", design_model: int = 2, object
     res = differential_evolution(obj, bounds, maxiter=maxiter, popsize=popsize, seed=seed, polish=False,
                                  updating="deferred", workers=DaskMap(client, _group(spec, rows)) if client else 1,
                                  init="sobol", tol=0.0, callback=cb)
-    g = gains_of(controller, res.x)
+    g = gains_of(controller, res.x, base)
     hold = holdout_rows(spec, holdout)
     report = [evaluate(spec, hold, controller, design_model, g, "study-tuned", lim, client)]
     for name in ("text", "tuned"):

@@ -36,6 +36,7 @@ from delta_core import load_robot
 from delta_core.errors import DeltaError
 
 from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
@@ -258,6 +259,18 @@ class StepperBridgeNode(LifecycleNode):
         self._last_q = None
         if self.params["autostart"] and self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
             self.trigger_activate()
+
+    def _LifecycleNodeMixin__change_state(self, transition_id: int) -> TransitionCallbackReturn:
+        """rclpy's change_state service raises out of the executor for a transition the current
+        state does not have (activate by id before configure), which would end the node:
+        refuse such a request (success = false) with a clear log line instead."""
+        try:
+            return super()._LifecycleNodeMixin__change_state(transition_id)
+        except _rclpy.RCLError:
+            state = self._state_machine.current_state[1]
+            self.get_logger().error(f"lifecycle transition id {transition_id} refused: it is not available "
+                                    f"in state '{state}' (configure first, then activate)")
+            return TransitionCallbackReturn.FAILURE
 
     def _apply(self, cfg: BridgeConfig) -> None:
         self.cfg = cfg            # port/robot changes take effect at the next configure

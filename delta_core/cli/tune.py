@@ -1,22 +1,13 @@
-"""The ``study`` and ``tune`` subcommands of delta-core."""
+"""``delta-core tune``: search a controller's gains over a study's plants (docs/studies.md)."""
 from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
+
+from .study import check_dask_args, dask_args
 
 
-def add_parsers(sub) -> None:
-    sp = sub.add_parser("study", help="a grid / Monte Carlo robustness study over perturbed plants")
-    sp.add_argument("spec", metavar="SPEC.yaml", help="study spec (see examples/study_small.yaml)")
-    sp.add_argument("--out", required=True, metavar="DIR",
-                    help="writes table.csv (+ table.parquet), summary.csv/.md, errors.png, worst_vs_size.png")
-    _dask_args(sp)
-    sp.add_argument("--runs-per-task", type=int, default=None, metavar="N",
-                    help="runs per Dask task (default: ~2 s of work each)")
-    sp.add_argument("--no-plots", action="store_true", help="skip the PNGs")
-    sp.set_defaults(func=cmd_study)
-
+def register(sub) -> None:
     sp = sub.add_parser("tune", help="search a controller's gains over a study's plants")
     sp.add_argument("--robot", default=None, help="must match the study's robot (a check)")
     sp.add_argument("--controller", required=True, choices=("pd", "pid", "smc", "rbf-smc"))
@@ -31,15 +22,8 @@ def add_parsers(sub) -> None:
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--out", required=True, metavar="GAINS.yaml",
                     help="gains file for --gains; a report GAINS.md / GAINS.json is written beside it")
-    _dask_args(sp)
-    sp.set_defaults(func=cmd_tune)
-
-
-def _dask_args(sp):
-    sp.add_argument("--scheduler", default="local", metavar="local|serial|tcp://HOST:8786",
-                    help="local: a Dask LocalCluster of this machine's cores on 127.0.0.1 (default); "
-                         "serial: this process; an address: your running Dask cluster")
-    sp.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")
+    dask_args(sp)
+    sp.set_defaults(func=run)
 
 
 def _client(args):
@@ -47,7 +31,7 @@ def _client(args):
         return None, None
     from distributed import Client
 
-    from .execution import local_cluster
+    from ..study.execution import local_cluster
 
     if args.scheduler == "local":
         cluster = local_cluster(args.workers)
@@ -55,27 +39,13 @@ def _client(args):
     return None, Client(args.scheduler)
 
 
-def cmd_study(args) -> int:
-    from ..progress import Progress
-    from .run import run_study
-    from .spec import load_spec
-
-    spec = load_spec(args.spec)
-    with Progress(f"study {spec.name} ({spec.runs} runs)") as bar:
-        out = run_study(spec, args.out, scheduler=args.scheduler, workers=args.workers,
-                        runs_per_chunk=args.runs_per_task, progress=bar.update, plots=not args.no_plots)
-    div = sum(out.table.data["diverged"])
-    print(f"{spec.desc.name}: {len(out.table)} runs in {out.wall_time:.1f} s ({out.tasks} tasks, "
-          f"{60 * len(out.table) / max(out.wall_time, 1e-9):.0f} runs/min), {div} diverged")
-    print(Path(args.out, "summary.md").read_text(), end="")
-    return 0
-
-
-def cmd_tune(args) -> int:
+def run(args) -> int:
     from ..errors import InputError
     from ..progress import Progress
-    from .spec import load_spec
-    from .tune import report_markdown, tune, write_gains
+    from ..study.spec import load_spec
+    from ..study.tune import report_markdown, tune, write_gains
+
+    check_dask_args(args)
 
     spec = load_spec(args.study)
     if args.robot is not None and args.robot != spec.desc.name:
