@@ -115,12 +115,46 @@ def _law(law, G, M, C, gv, q, dq, qd, dqd, ddqd, dt, I, W, tau):
 
 
 @njit(cache=True)
+def _stage1(K, dq, tau, scale, d):
+    """compiled.acceleration from kernel outputs K already at hand (the same expression)."""
+    Mb, Cb, gb, Rm, _, _, ok, ca, cp = K
+    if not ok:
+        return np.full(3, np.nan), np.inf
+    rhs = (tau - scale * (compiled._mv(Cb, dq) + gb) - compiled._mv(Rm.T.copy(), d)).reshape(3, 1)
+    return compiled._solve(scale * Mb, rhs)[:, 0], max(ca, cp)
+
+
+@njit(cache=True)
+def _rk4(p, model, q, dq, tau, scale, d3, h, K):
+    """compiled.rk4_step, with the kernel of the start state given (K) and that of the end returned.
+
+    The start state's kernel is the one the controller used (or the previous step's end), so a
+    tick costs four kernel evaluations instead of six; the arithmetic is rk4_step's.
+    """
+    k1q = dq
+    k1v, c1 = _stage1(K, dq, tau, scale, d3[0])
+    k2q = dq + 0.5 * h * k1v
+    k2v, c2 = compiled.acceleration(p, model, q + 0.5 * h * k1q, k2q, tau, scale, d3[1])
+    k3q = dq + 0.5 * h * k2v
+    k3v, c3 = compiled.acceleration(p, model, q + 0.5 * h * k2q, k3q, tau, scale, d3[1])
+    k4q = dq + h * k3v
+    k4v, c4 = compiled.acceleration(p, model, q + h * k3q, k4q, tau, scale, d3[2])
+    qn = q + h / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
+    dqn = dq + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+    out = compiled.kernel(p, model, qn, dqn)
+    worst = max(max(c1, c2), max(c3, c4))
+    worst = max(worst, max(out[7], out[8]) if out[6] else np.inf)
+    return qn, dqn, worst, out
+
+
+@njit(cache=True)
 def run(p, design, model, law, G, lim, k0, k1, t, qd, dqd, ddqd, D, scale, substeps, dt, st, I, W,
-        Q, DQ, TAU, WREC):
+        Q, DQ, TAU, WREC, S, DS):
     """Ticks k0 ≤ k < k1; state st = [q, q̇, t_prev, first] carried between calls.
 
     Returns (code, tick, a, b, P (3,), has P): code OK or the refusal at ``tick`` with its figures.
-    lim = [max_cond_active, max_cond_passive, has torque limit, τ_max (3)].
+    lim = [max_cond_active, max_cond_passive, has torque limit, τ_max (3)].  S, DS: the plant
+    model's coordinates of every recorded state (from the kernel the tick evaluates anyway).
     """
     q = st[0:3].copy()
     dq = st[3:6].copy()
@@ -130,11 +164,13 @@ def run(p, design, model, law, G, lim, k0, k1, t, qd, dqd, ddqd, D, scale, subst
     n = t.shape[0]
     max_cond = max(lim[0], lim[1])
     h = dt / substeps
+    KM = compiled.kernel(p, model, q, dq)            # the plant model at the current state
     for k in range(k0, k1):
         tk = t[k]
         dtc = 0.0 if st[7] > 0.5 else tk - st[6]
         st[6], st[7] = tk, 0.0
-        M, C, gv, _, s, _, ok, ca, cp = compiled.kernel(p, design, q, dq)
+        KD = KM if design == model else compiled.kernel(p, design, q, dq)
+        M, C, gv, _, s, _, ok, ca, cp = KD
         if not (ok and ca <= lim[0] and cp <= lim[1]):
             if ok:
                 P[:] = s[s.shape[0] - 3:]
@@ -146,10 +182,12 @@ def run(p, design, model, law, G, lim, k0, k1, t, qd, dqd, ddqd, D, scale, subst
             tsat[i] = min(max(tau[i], -lim[3 + i]), lim[3 + i]) if lim[2] > 0.5 else tau[i]
             Q[k, i], DQ[k, i], TAU[k, i] = q[i], dq[i], tsat[i]
         WREC[k] = W
+        S[k] = KM[4]
+        DS[k] = KM[5]
         if k + 1 < n:
             tt = tk
             for j in range(substeps):
-                q, dq, worst = compiled.rk4_step(p, model, q, dq, tsat, scale, D[k, j], h)
+                q, dq, worst, KM = _rk4(p, model, q, dq, tsat, scale, D[k, j], h, KM)
                 if not worst <= max_cond:
                     return PLANT_SINGULAR, k, tt + h, worst, P, 0.0
                 tt = tt + h
@@ -174,6 +212,15 @@ def _disturbance(plant, t, dt):
     d = plant.disturbance
     h = dt / m
     rows = np.empty((n - 1, m, 3, 12))
+    at_times = getattr(d, "at_times", None)
+    if at_times is not None:                         # the same values, in one numpy call
+        tt = np.array(t[:-1], dtype=float)
+        for j in range(m):
+            for c, frac in enumerate((0.0, 0.5, 1.0)):
+                rows[:, j, c] = at_times(tt + frac * h)
+            tt = tt + h
+        D[:-1] = rows[..., cols]
+        return D
     for k in range(n - 1):
         tt = t[k]
         for j in range(m):
@@ -197,7 +244,7 @@ def _refuse(desc, plant, code, k, a, b, P, has_P):
 
 
 def run_ticks(desc, controller, plant, t, qd, dqd, ddqd, q0, progress=None):
-    """The tick loop of ``simulate`` for one robot: (Q, DQ, TAU, W or None), each (n, ...)."""
+    """The tick loop of ``simulate`` for one robot: (Q, DQ, TAU, W or None, S, DS), each (n, ...)."""
     n = t.size
     dt = float(t[1] - t[0]) if n > 1 else 1.0
     lim = np.zeros(6)
@@ -210,6 +257,7 @@ def run_ticks(desc, controller, plant, t, qd, dqd, ddqd, q0, progress=None):
     I = np.zeros(3)
     W = np.zeros((3, 3))
     Q, DQ, TAU, WREC = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
+    S, DS = np.empty((n, plant._n)), np.empty((n, plant._n))
     controller.reset()
     p = compiled.packed(desc)
     G = _gains(controller)
@@ -219,14 +267,15 @@ def run_ticks(desc, controller, plant, t, qd, dqd, ddqd, q0, progress=None):
     for k0 in range(0, n, step):
         k1 = min(n, k0 + step)
         code, k, a, b, P, has_P = run(p, controller.design_model, plant.model, law, G, lim, k0, k1, t, qd, dqd,
-                                      ddqd, D, float(plant.scale), plant.substeps, dt, st, I, W, Q, DQ, TAU, WREC)
+                                      ddqd, D, float(plant.scale), plant.substeps, dt, st, I, W, Q, DQ, TAU, WREC,
+                                      S, DS)
         if code != OK:
             _sync(controller, law, st, I, W)
             _refuse(desc, plant, code, k, a, b, P, has_P)
         if progress is not None:
             progress(k1 / n)
     _sync(controller, law, st, I, W)
-    return Q, DQ, TAU, (WREC if law == 3 else None)
+    return Q, DQ, TAU, (WREC if law == 3 else None), S, DS
 
 
 def _sync(controller, law, st, I, W):
@@ -243,11 +292,9 @@ def simulate_ticks(desc, controller, plant, t, qd, dqd, ddqd, Pd, q0, progress=N
     import time
 
     from .closed_loop import SimulationResult
-    from .plant import PlantState
     wall0 = time.perf_counter()
-    Q, DQ, TAU, W = run_ticks(desc, controller, plant, t, qd, dqd, ddqd, q0, progress)
+    Q, DQ, TAU, W, S, DS = run_ticks(desc, controller, plant, t, qd, dqd, ddqd, q0, progress)
     wall = time.perf_counter() - wall0
-    S, DS = plant.observe(PlantState(0.0, Q, DQ), batched=True)
     rf, rv = plant.residuals(S, DS)
     return SimulationResult(t, Q, DQ, qd, dqd, S[:, -3:], Pd, TAU, rf, rv, W, wall,
                             controller.name, controller.design_model)

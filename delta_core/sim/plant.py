@@ -36,6 +36,8 @@ def spec_disturbance(desc) -> Callable[[float], np.ndarray]:
     def d(t: float) -> np.ndarray:
         return math.sin(20.0 * t) * ms + math.cos(20.0 * t) * mc
 
+    # the same values at many times at once, for the compiled tick loop (sim/compiled_loop.py)
+    d.at_times = lambda ts: np.sin(20.0 * ts)[:, None] * ms + np.cos(20.0 * ts)[:, None] * mc
     return d
 
 
