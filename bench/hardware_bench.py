@@ -135,7 +135,7 @@ def report(name, reps, out_dir=None):
         _png(name, logs, errs, out_dir, rep.start_tick)
     return "\n".join(lines), dict(name=name, link=rep.link_utilisation, max_early_us=-e.min() * 1e6,
                                    rms_us=float(np.sqrt(np.mean(e ** 2)) * 1e6), plan_x_rt=dur / med,
-                                   peak_hz=rates)
+                                   plan_tau_x_rt=dur / med_tau, peak_hz=rates)
 
 
 def _png(name, logs, errs, out_dir, start_tick):
@@ -170,9 +170,15 @@ def main(argv=None) -> int:
     ap.add_argument("--reps", type=int, default=15)
     args = ap.parse_args([] if argv is None else argv)
     print("hardware: PC <-> Main board link (emulated board on a pty, pyserial host)")
+    from .results import Report
+    plan_rep = Report("planning", "Hardware planning speed (fast circles, T = 1 s; wall clock, median)")
     for name in ("3rus", "3pus"):
-        text, _ = report(name, args.reps, args.out)
+        text, fig = report(name, args.reps, args.out)
         print(text)
+        plan_rep.add(f"planning, {name.upper()} fast circle", fig["plan_x_rt"], "× real time", aim=(">=", 100))
+        plan_rep.add(f"planning with the torque check, {name.upper()} fast circle", fig["plan_tau_x_rt"],
+                     "× real time", aim=(">=", 50), baseline=f"without it {fig['plan_x_rt']:.0f}× (same run)")
+    plan_rep.save()
     return 0
 
 

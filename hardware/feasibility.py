@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from delta_core.dynamics import inverse_dynamics
+from delta_core.dynamics.compiled_id import joint_torques_and_gravity
 from delta_core.kinematics import velocity_product_rates
 
 from .errors import TorqueLimitError
@@ -60,15 +61,21 @@ def required_scale(tau: np.ndarray, tau_g: np.ndarray, limits: np.ndarray) -> fl
 
 
 def check_torques(desc, limits, t, q, dq, ddq, *, unit: str = "N·m", model: int = 1,
-                  sample_index=None) -> tuple:
+                  sample_index=None, compiled: bool = True) -> tuple:
     """Raise TorqueLimitError at the first sample/joint above its limit; else (tau, scale=1).
 
     ``sample_index(i)`` maps a row of the checked grid to the caller's sample
     number (e.g. the input CSV row).  Returns (tau, tau_g, needed scale).
+    ``compiled``: τ and τ_g in one compiled call where it vouches for every row
+    (else, and with False, the numpy route above: the reference, and its refusals).
     """
     limits = np.asarray(limits, dtype=float)
-    tau = joint_torques(desc, q, dq, ddq, model)
-    tau_g = gravity_torques(desc, q, model)
+    both = joint_torques_and_gravity(desc, q, dq, ddq, model) if compiled else None
+    if both is not None:
+        tau, tau_g = both
+    else:
+        tau = joint_torques(desc, q, dq, ddq, model)
+        tau_g = gravity_torques(desc, q, model)
     k = required_scale(tau, tau_g, limits)
     over = np.abs(tau) > limits
     if over.any():

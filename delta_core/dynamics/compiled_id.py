@@ -25,6 +25,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import InputError, SingularityError, UnreachableError
+from . import compiled
 from .compiled import HAVE_NUMBA, _conditioning, njit, pack
 
 OK, REACH, LIMITS, ASSEMBLY, ACTIVE, PASSIVE, NONFINITE = range(7)
@@ -56,7 +57,7 @@ def _legs(p, P, q, work):
     """Leg IK and the per-leg vectors (base frame) into ``work``; (code, leg, value)."""
     rus = p[0] > 0.5
     R, r, L1, L = p[1], p[2], p[3], p[4]
-    lo, hi = p[30], p[31]
+    lo, hi = p[p.shape[0] - 4], p[p.shape[0] - 3]     # _params: the limits follow the packed description
     wleg = -1
     for i in range(3):
         ca, sa = math.cos(p[9 + i]), math.sin(p[9 + i])
@@ -107,14 +108,15 @@ def _checks(p, P, work, Rz):
     if up * ((P[0] - C[0, 0]) * n0 + (P[1] - C[0, 1]) * n1 + (P[2] - C[0, 2]) * n2) >= 0:
         return ASSEMBLY, -1, 0.0
     ca_max, cp = _conditioning(P, C, work[_DBB], Rz, p[4])
-    if not (ca_max <= p[32]):
+    max_ca, max_cp = p[p.shape[0] - 2], p[p.shape[0] - 1]
+    if not (ca_max <= max_ca):
         W, dBb = work[_W], work[_DBB]
         for i in range(3):
             den = abs(_d3(W[i], dBb[i]))
             act = math.sqrt(_d3(W[i], W[i])) * math.sqrt(_d3(dBb[i], dBb[i])) / den if den > 0 else np.inf
-            if not (act <= p[32]):
+            if not (act <= max_ca):
                 return ACTIVE, i, act
-    if not (cp <= p[33]):
+    if not (cp <= max_cp):
         return PASSIVE, -1, cp
     return OK, -1, 0.0
 
@@ -319,6 +321,57 @@ def batch(p, model, P, dP, ddP, tau):
         if code != OK:
             return n, code, leg, val
     return -1, OK, -1, 0.0
+
+
+@njit(cache=True)
+def joint_batch(p, model, Q, dQ, ddQ, tau, tau_g):
+    """τ = M̄ q̈ + C̄ q̇ + ḡ (4.12) and ḡ at joint states (N, 3), by the compiled kernel.
+
+    Returns the first row the route does not vouch for — FK fails, the pose is near-singular,
+    or the closed-form IK of the platform point does not give the joints back (other branch,
+    joint limits) — where the caller takes the numpy route (and its refusal); −1 when all pass.
+    """
+    work = np.empty((N_WORK, 3, 3))
+    Rz = _leg_rotations(p)
+    qik = np.empty(3)
+    for n in range(Q.shape[0]):
+        Mb, Cb, gb, _, s, _, ok, ca, cp = compiled.kernel(p, model, Q[n], dQ[n])
+        if not ok:
+            return n
+        P = s[s.shape[0] - 3:]
+        code, _, _ = _legs(p, P, qik, work)
+        if code != OK:
+            return n
+        for i in range(3):
+            if not abs(qik[i] - Q[n, i]) <= 1e-9:
+                return n
+        code, _, _ = _checks(p, P, work, Rz)
+        if code != OK:
+            return n
+        for i in range(3):
+            tau[n, i] = (Mb[i, 0] * ddQ[n, 0] + Mb[i, 1] * ddQ[n, 1] + Mb[i, 2] * ddQ[n, 2]
+                         + Cb[i, 0] * dQ[n, 0] + Cb[i, 1] * dQ[n, 1] + Cb[i, 2] * dQ[n, 2] + gb[i])
+            tau_g[n, i] = gb[i]
+    return -1
+
+
+def joint_torques_and_gravity(desc, q, dq, ddq, model: int = 1):
+    """(τ, τ_g) (N, 3) of joint states by one compiled call, or None where the numpy route must decide.
+
+    τ is the inverse dynamics of the joint motion, τ_g = ḡ(q) the torque that holds the pose;
+    equal to ``inverse_dynamics`` of the platform motion to rounding (tests/hardware/
+    test_feasibility_compiled.py).  None: a row is near-singular or off the IK's branch.
+    """
+    if not HAVE_NUMBA:
+        return None
+    Q, dQ, ddQ = (np.ascontiguousarray(np.atleast_2d(a), dtype=float) for a in (q, dq, ddq))
+    if not (Q.shape == dQ.shape == ddQ.shape and Q.ndim == 2 and Q.shape[1] == 3) or not (
+            np.isfinite(Q).all() and np.isfinite(dQ).all() and np.isfinite(ddQ).all()):
+        return None
+    tau, tau_g = np.empty(Q.shape), np.empty(Q.shape)
+    if joint_batch(_params(desc), _model(model), Q, dQ, ddQ, tau, tau_g) >= 0:
+        return None
+    return tau, tau_g
 
 
 _NAMES = ("point", "velocity", "acceleration")
