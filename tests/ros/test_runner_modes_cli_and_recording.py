@@ -90,9 +90,9 @@ def test_the_json_summary_is_one_line_with_the_contract_keys(tmp_path, ros_domai
     with open(out, "rb") as f:
         channels = {c.topic: c for c in make_reader(f).get_summary().channels.values()}
     qos = {t: yaml.safe_load(c.metadata["offered_qos_profiles"]) for t, c in channels.items()}
+    # (from the graph: discovery carries no history/depth, so those read unknown/0, as in rosbag2)
     for topic in ("/platform_trajectory", "/joint_trajectory"):
-        assert [(q["durability"], q["reliability"], q["history"], q["depth"]) for q in qos[topic]] == \
-            [("transient_local", "reliable", "keep_last", 1)]
+        assert [(q["durability"], q["reliability"]) for q in qos[topic]] == [("transient_local", "reliable")]
     for topic in ("/joint_states", "/effort_commands", "/platform_pose", "/clock"):
         assert {(q["durability"], q["reliability"]) for q in qos[topic]} == {("volatile", "reliable")}
     assert qos["/joint_states"][0]["deadline"] == {"sec": 9223372036, "nsec": 854775807}
