@@ -24,7 +24,7 @@ import numpy as np
 from delta_core.errors import DeltaError
 
 MIN_BAUD, MAX_BAUD = 300, 4_000_000     # what a USB serial adapter can be asked for
-MAX_MOVE_S = 3600.0                     # one rest-to-rest move; longer ones are a typo
+MAX_MOVE_S = 3600.0                     # one move or run; longer ones are a typo (and unbounded work)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -70,6 +70,23 @@ def _move_time(s):
     return v
 
 
+def _latency_ms(s):
+    v = _finite(s)
+    if not 0.0 <= v <= 10_000.0:
+        raise argparse.ArgumentTypeError(f"{v:g} ms is outside 0..10000 ms")
+    return v
+
+
+def _seed(s):
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{s}' is not a whole number") from None
+    if not 0 <= v < 2 ** 63:
+        raise argparse.ArgumentTypeError(f"{v} is outside 0..2^63-1")
+    return v
+
+
 def _finite(s):
     try:
         v = float(s)
@@ -88,10 +105,10 @@ def build_parser():
     e.add_argument("--robot", default=None, help="preset or YAML: start at its home pose, torque model")
     e.add_argument("--byte-error-rate", type=_prob, default=0.0, help="probability a byte is corrupted")
     e.add_argument("--drop-rate", type=_prob, default=0.0, help="probability a byte is dropped")
-    e.add_argument("--latency-ms", type=float, default=0.0, help="extra latency of the replies")
+    e.add_argument("--latency-ms", type=_latency_ms, default=0.0, help="extra latency of the replies (0..10000)")
     e.add_argument("--drop-steps-over-torque", action="store_true",
                    help="motors skip pulses where the demanded torque exceeds the budget (needs --robot)")
-    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--seed", type=_seed, default=0)
     e.add_argument("--verbose", action="store_true", help="report faults on stderr")
     e.add_argument("--json", action="store_true")
 
@@ -296,6 +313,10 @@ def cmd_move(args):
 def cmd_run(args):
     from hardware.joint_trajectory import JointTrajectory
     traj = JointTrajectory.from_csv(args.trajectory)
+    span = float(traj.t[-1] - traj.t[0])
+    if not span <= MAX_MOVE_S:      # bounded planning work and memory, refused before the port opens
+        raise DeltaError(f"{args.trajectory}: lasts {span:.6g} s, longer than the limit of {MAX_MOVE_S:g} s "
+                         "for one run (split it)")
     return _motion(args, lambda b: traj)
 
 

@@ -38,15 +38,19 @@ def _positions(port):
 def test_hostile_arguments_and_files_are_refused_and_nothing_moves(emulator, hostile, tmp_path):
     proc, port = emulator
     before = _positions(port)
+    long = tmp_path / "long.csv"             # two rows, 1e9 s apart: unbounded planning work
+    long.write_text("t,q1,q2,q3\n0,0.3,0.3,0.3\n1e9,0.3,0.3,0.3\n")
     binary = tmp_path / "bin.csv"
     binary.write_bytes(b"t,q1,q2,q3\n\xff\xfe\x00\x01")
     files = ("fifo", "dev_zero", "directory", "secret_lines", "secret_yaml", "alias_bomb", "binary",
              "huge_integer", "missing", "latin1")
     cases = [["status", "--port", port, "--robot", hostile[c]] for c in files]
     cases += [["run", "--port", port, "--robot", "3rus", "--trajectory", f]
-              for f in [hostile[c] for c in files] + [str(binary)]]
+              for f in [hostile[c] for c in files] + [str(binary), str(long)]]
     cases += [["status", "--port", port, "--baud", b] for b in ("0", "-9600", "1e9", "9" * 40)]
     cases += [["move", "--port", port, "--joints", "0", "0", "0", "--time", t] for t in ("1e9", "inf", "0")]
+    cases += [["emulate", "--latency-ms", v] for v in ("nan", "-5", "1e300")]
+    cases += [["emulate", "--seed", v] for v in ("-1", "9" * 30, "x")]
     cases += [["home", "--port", port, "--robot", "3rus", "--joints", "9", "9", "9"],
               ["home", "--port", port, "--robot", "3pus", "--joints", "0.3", "0.3", "-1"],
               ["move", "--port", port, "--joints", "9", "9", "9", "--time", "1"],

@@ -57,7 +57,9 @@ def test_a_node_refuses_hostile_parameter_sets_and_keeps_running(spinner, ros_co
     probe = spinner.add(rclpy.create_node("probe", context=ros_context))
     client = AsyncParameterClient(probe, cls.NAME)
     spinner.until(client.services_are_ready, 10.0, "parameter services")
-    sets = [[Parameter("robot", value=hostile[c])] for c in ROBOT_FILES]
+    # the loader's cases are all tried on the controller; the other nodes get one of each kind
+    files = ROBOT_FILES if name == "controller" else ("fifo", "secret_lines", "alias_bomb", "huge_integer")
+    sets = [[Parameter("robot", value=hostile[c])] for c in files]
     if name == "controller":
         sets += [[Parameter("gains", value=hostile[c])] for c in ROBOT_FILES]
         sets += [[Parameter("pd.kp", value=[1e308 * 10.0])], [Parameter("robot", value="x" * 100_000)]]
