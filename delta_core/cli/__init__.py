@@ -13,6 +13,8 @@ Subcommands (one module each in this package)
 ``simulate``          one closed-loop run (controller at a rate, zero-order
                       hold, model-1 plant), CSV + JSON summary + PNG.
 ``compare-controllers`` the 16 cases of Bảng 4.1/4.3 with tables and PNGs.
+``study``             a grid / Monte Carlo study over perturbed plants (Dask).
+``tune``              gains searched over a study's plants (differential evolution).
 
 A new subcommand is a module here with ``register(sub)`` (adds its parser
 and ``set_defaults(func=run)``) named in ``SUBCOMMANDS``.
@@ -39,7 +41,7 @@ from .simulate import RUN_COLUMNS, SUMMARY_KEYS  # noqa: F401
 from .trajectory import PATH_OPTIONS, PATHS  # noqa: F401
 
 # In the order `delta-core --help` lists them.
-SUBCOMMANDS = ("presets", "ik", "fk", "trajectory", "inverse_dynamics", "simulate", "compare")
+SUBCOMMANDS = ("presets", "ik", "fk", "trajectory", "inverse_dynamics", "simulate", "compare", "study", "tune")
 
 
 def build_parser() -> argparse.ArgumentParser:
