@@ -5,6 +5,7 @@ import json
 import sys
 
 from .study import check_dask_args, dask_args
+from ..atomic import write_text
 
 
 def register(sub) -> None:
@@ -62,8 +63,8 @@ def run(args) -> int:
             cluster.close()
     out = write_gains(res, args.out)
     md = report_markdown(res)
-    out.with_suffix(".md").write_text(md)
-    out.with_suffix(".json").write_text(json.dumps(dict(controller=res.controller, design_model=res.design_model,
+    write_text(out.with_suffix(".md"), md)
+    write_text(out.with_suffix(".json"), json.dumps(dict(controller=res.controller, design_model=res.design_model,
                                                         gains=res.gains, train_score=res.train_score,
                                                         evaluations=res.evaluations, holdout=res.holdout,
                                                         stability_radius=res.stability_radius), indent=1) + "\n")

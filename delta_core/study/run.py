@@ -8,6 +8,7 @@ from pathlib import Path
 from .execution import execute
 from .figures import plot_study
 from .table import Table, make_table, summarize, write_csv, write_parquet, write_summary
+from ..atomic import write_text
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,6 @@ def run_study(spec, out_dir, scheduler: str | None = "local", workers: int | Non
         files += plot_study(table, out, title=f"{spec.desc.name}: {spec.name}, {len(table)} runs")
     info = dict(name=spec.name, robot=spec.desc.name, runs=len(table), tasks=res.tasks,
                 wall_time_s=res.wall_time, runs_per_min=60.0 * len(table) / max(res.wall_time, 1e-9))
-    (out / "study.json").write_text(json.dumps(info, indent=1) + "\n")
+    write_text(out / "study.json", json.dumps(info, indent=1) + "\n")
     files.append(out / "study.json")
     return StudyOutput(table, summary, files, res.wall_time, res.tasks)

@@ -226,8 +226,12 @@ def _gains_value(v, source, base: Path):
         path = (base / v) if not Path(v).is_absolute() else Path(v)
         if not path.exists():
             raise SpecError("gains", f"'{v}' is neither a gain set {GAIN_SETS} nor a file", source)
-        import yaml
-        data = yaml.safe_load(path.read_text())
+        from ..errors import InputError
+        from ..loading import parse_description
+        try:        # regular files only, bounded, strict YAML (no aliases, duplicate keys): see loading.py
+            data = parse_description(path)
+        except InputError as exc:
+            raise SpecError("gains", f"{path}: {exc.reason}", source) from None
         if not isinstance(data, Mapping):
             raise SpecError("gains", f"{path}: must be a mapping", source)
         return GainFile(path.name, tuple(sorted((k, _freeze(x)) for k, x in data.items())))
@@ -326,13 +330,14 @@ def spec_from_mapping(data: Mapping, source: str | None = None, base: Path = Pat
 
 def load_spec(path) -> StudySpec:
     """Read and validate a study spec file."""
-    import yaml
+    from ..errors import InputError
+    from ..loading import parse_description
 
     path = Path(path)
     if not path.exists():
         raise SpecError("spec", f"file '{path}' does not exist")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise SpecError("<file>", f"cannot be parsed: {exc}".replace("\n", " "), str(path)) from None
+    try:        # regular files only, bounded, strict YAML (no aliases, duplicate keys): see loading.py
+        data = parse_description(path)
+    except InputError as exc:
+        raise SpecError("<file>", exc.reason, str(path)) from None
     return spec_from_mapping(data, str(path), path.parent)

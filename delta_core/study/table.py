@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_open, write_text
 from .execution import RESULT_COLUMNS, StudyResult
 
 
@@ -48,7 +49,7 @@ def _fmt(v):
 
 def write_csv(table: Table, path) -> Path:
     path = Path(path)
-    with path.open("w", newline="") as fh:
+    with atomic_open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(table.names)
         for i in range(len(table)):
@@ -121,7 +122,7 @@ def summarize(table: Table) -> list:
 def write_summary(summary: list, out_dir) -> list:
     out_dir = Path(out_dir)
     csv_path = out_dir / "summary.csv"
-    with csv_path.open("w", newline="") as fh:
+    with atomic_open(csv_path, "w", newline="") as fh:
         w = csv.DictWriter(fh, SUMMARY_COLUMNS)
         w.writeheader()
         for s in summary:
@@ -136,7 +137,7 @@ def write_summary(summary: list, out_dir) -> list:
                      f"{s['failures']} ({100 * s['failure_rate']:.0f} %) | {mm('median_max_error')} | "
                      f"{mm('p95_max_error')} | {mm('worst_max_error')} | {mm('p95_rms_error')} | "
                      f"{s['peak_torque']:.4g} |")
-    md.write_text("\n".join(lines) + "\n")
+    write_text(md, "\n".join(lines) + "\n")
     return [csv_path, md]
 
 

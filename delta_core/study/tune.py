@@ -34,6 +34,7 @@ from ..errors import InputError
 from .execution import run_chunk
 from .sampling import all_rows, run_params
 from .spec import StudySpec
+from ..atomic import write_text
 
 # log10 bounds of each controller's (scalar, same on the three joints) gains
 BOUNDS = {
@@ -264,7 +265,7 @@ def write_gains(result: TuneResult, path) -> Path:
     text = (f"# {result.controller} gains designed on model {result.design_model}, tuned by `delta-core tune` "
             f"({result.objective} platform error {result.train_score:.4g} m on the training plants)\n")
     path = Path(path)
-    path.write_text(text + yaml.safe_dump({result.controller: g}, sort_keys=False))
+    write_text(path, text + yaml.safe_dump({result.controller: g}, sort_keys=False))
     return path
 
 

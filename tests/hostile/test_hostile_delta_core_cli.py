@@ -15,6 +15,9 @@ def test_every_hostile_robot_and_gains_file_is_refused(hostile):
     cases = [["ik", "--robot", hostile[c], "--point", "0", "0", "-0.7"] for c in CASES_ALL]
     cases += [["simulate", "--robot", "3rus", "--controller", "pd", "--gains", hostile[c], "--duration", "0.01",
                "--from", "0"] for c in CASES_ALL]
+    cases += [["study", hostile[c], "--out", "/nonexistent/never-written", "--scheduler", "serial"]
+              for c in ("fifo", "dev_zero", "directory", "alias_bomb", "duplicate_key", "secret_bad_yaml",
+                        "secret_lines", "binary", "oversized")]
     for r in run_cases(MOD, cases, timeout=120):
         assert_refused(r)
         assert secret_free(r["stderr"]), r["stderr"]
