@@ -374,6 +374,39 @@ def joint_torques_and_gravity(desc, q, dq, ddq, model: int = 1):
     return tau, tau_g
 
 
+@njit(cache=True)
+def joints_batch(p, P, dP, ddP, Q, DQ, DDQ):
+    """q, q̇, q̈ (3.4)/(3.6) of N platform samples into Q, DQ, DDQ; the first refused sample or −1."""
+    work = np.empty((N_WORK, 3, 3))
+    Rz = _leg_rotations(p)
+    for n in range(P.shape[0]):
+        for k in range(3):
+            if not (math.isfinite(P[n, k]) and math.isfinite(dP[n, k]) and math.isfinite(ddP[n, k])):
+                return n
+        code, _, _ = _legs(p, P[n], Q[n], work)
+        if code != OK:
+            return n
+        code, _, _ = _checks(p, P[n], work, Rz)
+        if code != OK:
+            return n
+        _rates(P[n], dP[n], ddP[n], work, DQ[n], DDQ[n])
+    return -1
+
+
+def joint_trajectory(desc, P, dP, ddP):
+    """(q, q̇, q̈) (N, 3) of a platform trajectory (N, 3) in one compiled call, or None where a
+    sample is refused (the caller's numpy IK then raises the typed error naming it)."""
+    if not HAVE_NUMBA:
+        return None
+    P, dP, ddP = (np.ascontiguousarray(np.atleast_2d(a), dtype=float) for a in (P, dP, ddP))
+    if not (P.shape == dP.shape == ddP.shape and P.ndim == 2 and P.shape[1] == 3):
+        return None
+    Q, DQ, DDQ = np.empty(P.shape), np.empty(P.shape), np.empty(P.shape)
+    if joints_batch(_params(desc), P, dP, ddP, Q, DQ, DDQ) >= 0:
+        return None
+    return Q, DQ, DDQ
+
+
 _NAMES = ("point", "velocity", "acceleration")
 
 

@@ -16,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from ..control import JointMeasurement, JointTarget
+from ..dynamics.compiled_id import joint_trajectory
 from ..errors import InputError
 from ..kinematics import inverse_kinematics
 from . import compiled_loop as _fast
@@ -73,6 +74,9 @@ class SimulationResult:
 def desired_joints(desc, path, t):
     """(qᵈ, q̇ᵈ, q̈ᵈ, Pᵈ) along a path at times t, by closed-form IK (refuses bad samples)."""
     P, dP, ddP = path.evaluate(np.asarray(t, dtype=float))
+    fast = joint_trajectory(desc, P, dP, ddP)     # one compiled call; None: the numpy IK refuses
+    if fast is not None:
+        return (*fast, np.atleast_2d(P))
     ik = inverse_kinematics(desc, np.atleast_2d(P), np.atleast_2d(dP), np.atleast_2d(ddP))
     return ik.q, ik.dq, ik.ddq, np.atleast_2d(P)
 

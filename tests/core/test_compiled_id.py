@@ -12,6 +12,7 @@ import pytest
 
 from delta_core.dynamics import compiled_id, inverse_dynamics, inverse_dynamics_point
 from delta_core.errors import InputError, KinematicsError
+from delta_core.kinematics import inverse_kinematics
 from delta_core.robot import load_robot, preset_names
 from delta_core.trajectory.reference import reference, reference_period
 
@@ -102,3 +103,17 @@ def test_named_refusals_single_and_batched():
     for bad_model in (0, 3, "x"):
         assert isinstance(_outcome(lambda: inverse_dynamics_point(d, P[0], dP[0], ddP[0], bad_model)), InputError)
     assert isinstance(_outcome(lambda: inverse_dynamics_point(d, P[:2], dP[0], ddP[0])), InputError)
+
+
+@pytest.mark.parametrize("name", preset_names())
+def test_joint_trajectory_equals_the_numpy_ik(name):
+    d = load_robot(name)
+    t = np.linspace(0.0, reference_period(d), 300)
+    P, dP, ddP = reference(d).evaluate(t)
+    ik = inverse_kinematics(d, P, dP, ddP)
+    q, dq, ddq = compiled_id.joint_trajectory(d, P, dP, ddP)
+    for a, b in ((q, ik.q), (dq, ik.dq), (ddq, ik.ddq)):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-12)
+    bad = P.copy()
+    bad[17] = (0.0, 0.0, -5.0)
+    assert compiled_id.joint_trajectory(d, bad, dP, ddP) is None          # the numpy IK decides (and names 17)
