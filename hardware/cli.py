@@ -1,6 +1,7 @@
 """``delta-hw``: the PC <-> Main board link from the command line.
 
     delta-hw emulate [--robot NAME] [--byte-error-rate P] [--drop-rate P] --json
+    delta-hw emulate --firmware [ELF] [--robot NAME] [--byte-error-rate P] [--drop-rate P] --json
     delta-hw info    --port DEV [--json]
     delta-hw status  --port DEV [--robot NAME] [--json]
     delta-hw home    --port DEV --robot NAME [--joints Q1 Q2 Q3] [--json]
@@ -74,6 +75,9 @@ def build_parser():
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--verbose", action="store_true", help="report faults on stderr")
     e.add_argument("--json", action="store_true")
+    e.add_argument("--firmware", nargs="?", const="", default=None, metavar="ELF",
+                   help="run the ATmega2560 firmware in simavr instead of the Python emulator "
+                        "(default ELF: hardware/firmware/build/firmware.elf, built when missing)")
 
     def port(sp):
         sp.add_argument("--port", required=True, help="serial device or the emulator's /dev/pts/N")
@@ -156,7 +160,66 @@ def _status_dict(b, st) -> dict:
                 watchdog_ms=st.watchdog_ms)
 
 
+def _home_steps(robot):
+    from delta_core.kinematics import inverse_kinematics
+    from hardware.axis import BoardConfig
+    q = inverse_kinematics(robot, np.asarray(robot.home, float)).q
+    return np.floor(BoardConfig.from_description(robot).to_steps(q) + 0.5).astype(int).tolist()
+
+
+def _emulate_firmware(args):
+    """The firmware in simavr on a pty; with --robot its axes start at the robot's home pose."""
+    from hardware import firmware_sim as fs
+    if args.drop_steps_over_torque or args.latency_ms:
+        raise DeltaError("--drop-steps-over-torque and --latency-ms are Python-emulator options "
+                         "(the firmware board has no motor model)")
+    robot = _robot(args.robot) if args.robot is not None else None
+    if fs.missing_tools():
+        raise fs.FirmwareSimError(fs.toolchain_message())
+    from pathlib import Path
+    elf = None
+    if args.firmware:
+        elf = Path(args.firmware)
+        if not elf.is_file():
+            raise fs.FirmwareSimError(f"firmware ELF '{elf}' does not exist")
+    sim = fs.FirmwareSim(elf, error_rate=args.byte_error_rate, drop_rate=args.drop_rate, seed=args.seed)
+    port = sim.start()
+    try:
+        if robot is not None:       # as the Python emulator: the axes start at the home pose
+            _declare_positions(port, _home_steps(robot))
+        _out(args, {"port": port, "firmware": str(sim.elf)},
+             f"firmware board ({sim.elf}) on {port} (Ctrl-C to stop)")
+
+        def _term(signum, frame):
+            raise KeyboardInterrupt
+        signal.signal(signal.SIGTERM, _term)
+        try:
+            code = fs.wait_forever(sim)
+        except KeyboardInterrupt:
+            code = 0
+        if code not in (0, None):
+            raise fs.FirmwareSimError(f"the firmware simulation exited with status {code}: "
+                                      f"{' '.join(sim.stderr.split())[-300:]}")
+    finally:
+        sim.cleanup()
+    return 0
+
+
+def _declare_positions(port, steps):
+    """set_position on each axis of a freshly booted (unconfigured) board, then let go of the port."""
+    from hardware.axis import BoardConfig
+    from hardware.board import Board
+    b = Board(port, BoardConfig())
+    b.open()
+    try:
+        b.home(steps=steps)
+    finally:
+        b.close()
+
+
 def cmd_emulate(args):
+    if args.firmware is not None:
+        return _emulate_firmware(args)
     from hardware.emulator import Emulator, run_forever
     robot = initial = None
     if args.robot is not None:

@@ -37,3 +37,20 @@ def board_factory():
     yield make
     for b in made:
         b.close()
+
+
+@pytest.fixture(params=("emulator", "firmware"))
+def dut_factory(request):
+    """Boards under test, both kinds: ``make(**BoardUnderTest options)`` (see boards.py)."""
+    from boards import BoardUnderTest, skip_unless_available
+    skip_unless_available(request.param)
+    made = []
+
+    def make(**kw):
+        b = BoardUnderTest(request.param, **kw).start()
+        made.append(b)
+        return b
+
+    yield make
+    for b in made:
+        b.close()
