@@ -326,10 +326,14 @@ class BoardCore:
         if self.fault != Fault.NONE:
             return _error(ErrorCode.FAULT_LATCHED, self.fault_axis, int(self.fault))
         per_axis = [0] * P.N_AXES
+        ended = [False] * P.N_AXES
         for i, it in enumerate(msg.items):
-            k, _, _ = P.split_head(it[0])
+            k, _, final = P.split_head(it[0])
             if k >= P.N_AXES or it[0] >> 4:
                 return _error(ErrorCode.BAD_ARGUMENT, -1, i)
+            if ended[k]:                    # a segment after the axis's final one: refuse the whole frame
+                return _error(ErrorCode.NOT_ARMED, k, i)
+            ended[k] = final
             per_axis[k] += 1
         for k, n in enumerate(per_axis):
             a = self.axes[k]
