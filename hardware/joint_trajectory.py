@@ -19,6 +19,11 @@ import numpy as np
 from .errors import TrajectoryInputError
 
 DEGREE = 5  # every piece is stored as a quintic in the local s in [0, 1]
+#: longest trajectory the host plans in one piece: the checks run on a <= 1 ms grid, so this
+#: bounds the work and memory of a request (3.6e6 grid points); split longer motions
+MAX_DURATION_S = 3600.0
+MAX_SAMPLES = 2_000_000
+MAX_CSV_BYTES = 256 * 1024 * 1024
 
 
 def _arr(name, v, shape_tail):
@@ -47,12 +52,17 @@ class JointTrajectory:
         q = _arr("q", self.q, (3,))
         if t.size < 2:
             raise TrajectoryInputError(f"need at least 2 samples, got {t.size}")
+        if t.size > MAX_SAMPLES:
+            raise TrajectoryInputError(f"{t.size} samples: at most {MAX_SAMPLES} in one trajectory (split it)")
         if q.shape[0] != t.size:
             raise TrajectoryInputError(f"q has {q.shape[0]} samples but t has {t.size}")
         bad = np.flatnonzero(np.diff(t) <= 0)
         if bad.size:
             raise TrajectoryInputError(f"t must increase strictly: sample {int(bad[0]) + 1} "
                                        f"(t={t[bad[0] + 1]!r}) does not follow t={t[bad[0]]!r}")
+        if t[-1] - t[0] > MAX_DURATION_S:
+            raise TrajectoryInputError(f"the trajectory lasts {t[-1] - t[0]:.6g} s: at most {MAX_DURATION_S:g} s "
+                                       f"in one piece (split it)")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "q", q)
         for name in ("dq", "ddq"):
@@ -144,10 +154,22 @@ class JointTrajectory:
         The core's inverse-dynamics CSV (t,x,y,z,q1..,dq1..,ddq1..,tau1..) works as is.
         """
         p = Path(path)
-        if not p.is_file():
+        if not p.exists():
             raise TrajectoryInputError(f"trajectory file '{p}' does not exist")
-        with p.open(newline="") as fh:
-            rows = list(csv.reader(fh))
+        if not p.is_file():              # a FIFO or a device would block or never end
+            raise TrajectoryInputError(f"trajectory file '{p}' is not a regular file")
+        if p.stat().st_size > MAX_CSV_BYTES:
+            raise TrajectoryInputError(f"trajectory file '{p}' is {p.stat().st_size} bytes: at most "
+                                       f"{MAX_CSV_BYTES} bytes")
+        try:
+            with p.open(newline="", encoding="utf-8") as fh:
+                rows = list(csv.reader(fh))
+        except UnicodeDecodeError as exc:
+            raise TrajectoryInputError(f"{p}: not a text CSV file (byte {exc.start} is not UTF-8)") from None
+        except csv.Error as exc:
+            raise TrajectoryInputError(f"{p}: not a CSV file ({exc})") from None
+        except OSError as exc:
+            raise TrajectoryInputError(f"{p}: cannot be read ({exc.strerror})") from None
         rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
         if not rows:
             raise TrajectoryInputError(f"{p}: empty file")

@@ -109,3 +109,28 @@ def test_entry_point_is_declared():
     text = (ROOT / "pyproject.toml").read_text()
     assert 'delta-hw = "hardware.cli:main"' in text
     assert os.path.exists(ROOT / "hardware" / "PROTOCOL.md")
+
+
+def test_hostile_inputs_are_typed_one_line_errors(emulator_process, tmp_path):
+    """Issue 12: --baud 0, --time 1e9, a binary CSV, a bad robot file, a second host on the port."""
+    port = emulator_process
+    assert "baudrate" in one_line_error(hw("info", "--port", port, "--baud", "0"))
+    assert "at most 3600 s" in one_line_error(
+        hw("move", "--port", port, "--joints", "0.3", "0.3", "0.3", "--time", "1e9"))
+    binary = tmp_path / "bin.csv"
+    binary.write_bytes(bytes(range(256)) * 8)
+    assert "not a text CSV" in one_line_error(
+        hw("run", "--port", port, "--robot", "3rus", "--trajectory", str(binary)))
+    bad = tmp_path / "robot.yaml"
+    bad.write_text("family: [rus\n")
+    one_line_error(hw("status", "--port", port, "--robot", str(bad)))
+    from hardware.axis import BoardConfig
+    from hardware.board import Board
+    holder = Board(port, BoardConfig())
+    holder.open()
+    try:
+        err = one_line_error(hw("status", "--port", port))
+        assert "in use by another host" in err and port in err
+    finally:
+        holder.close()
+    assert json.loads(hw("status", "--port", port, "--json").stdout)["faults"] == []
