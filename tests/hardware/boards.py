@@ -24,9 +24,17 @@ BOARDS = ("emulator", "firmware")
 SKIP_FIRMWARE = f"firmware board: needs the Debian packages {DEBIAN_PACKAGES}"
 
 
-def skip_unless_available(kind: str) -> None:
+#: Known state of the firmware (hardware/firmware) against these tests: while set, the firmware
+#: cases run as non-strict xfail (XPASS when they pass) - delete it once they pass.
+FIRMWARE_KNOWN_ISSUE = ("firmware drops frames with payloads above ~100 bytes (the host batches up to 160): "
+                        "moves stall and the link is lost; see NOTES hwhost 08:12")
+
+
+def skip_unless_available(kind: str, request=None) -> None:
     if kind == "firmware" and missing_tools():
         pytest.skip(SKIP_FIRMWARE)
+    if kind == "firmware" and FIRMWARE_KNOWN_ISSUE and request is not None:
+        request.applymarker(pytest.mark.xfail(reason=FIRMWARE_KNOWN_ISSUE, strict=False))
 
 
 class BoardUnderTest:

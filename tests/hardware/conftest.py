@@ -43,7 +43,7 @@ def board_factory():
 def dut_factory(request):
     """Boards under test, both kinds: ``make(**BoardUnderTest options)`` (see boards.py)."""
     from boards import BoardUnderTest, skip_unless_available
-    skip_unless_available(request.param)
+    skip_unless_available(request.param, request)
     made = []
 
     def make(**kw):

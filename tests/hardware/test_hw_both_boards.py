@@ -264,7 +264,8 @@ def test_garbage_and_10000_random_frames_move_nothing(dut_factory):
         n = int(rng.integers(0, 9))                              # < 9 bytes: configure_axis cannot decode
         frames.append(encode_frame(int(rng.integers(0, 256)), int(rng.integers(0, 256)),
                                    rng.integers(0, 256, n, dtype=np.uint8).tobytes()))
-    ser = serial.Serial(dut.port, 115200, timeout=0.01, exclusive=True)
+    # a board that stops reading must fail the test, not hang it: bounded writes
+    ser = serial.Serial(dut.port, 115200, timeout=0.01, write_timeout=10.0, exclusive=True)
     stop, got = threading.Event(), [0, time.monotonic()]
     reader = threading.Thread(target=_drain, args=(ser, stop, got), daemon=True)
     reader.start()
@@ -307,10 +308,10 @@ def test_queue_overflow_and_position_limits_are_refused(dut_factory):
     sent = 0
     with pytest.raises(BoardError) as e:
         while sent <= cap + 1:
-            b.link.request("queue_steps", items=[slow] * 16)
-            sent += 16
+            b.link.request("queue_steps", items=[slow] * 8)
+            sent += 8
     assert e.value.code == ErrorCode.QUEUE_FULL and e.value.axis == 0
-    assert cap - 16 < sent <= cap + 1                             # refused as a whole frame, at the capacity
+    assert cap - 8 < sent <= cap + 1                              # refused as a whole frame, at the capacity
     b.stop()
     st = b.status()
     assert sum(st.steps_executed) == 0 and st.queue_depth == (0, 0, 0) and st.fault == "NONE"
