@@ -10,6 +10,7 @@ board must reproduce (never late, at most ``max_early_s`` early).
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +24,6 @@ DEGREE = 5  # every piece is stored as a quintic in the local s in [0, 1]
 #: bounds the work and memory of a request (3.6e6 grid points); split longer motions
 MAX_DURATION_S = 3600.0
 MAX_SAMPLES = 2_000_000
-MAX_CSV_BYTES = 256 * 1024 * 1024
 
 
 def _arr(name, v, shape_tail):
@@ -153,23 +153,19 @@ class JointTrajectory:
 
         The core's inverse-dynamics CSV (t,x,y,z,q1..,dq1..,ddq1..,tau1..) works as is.
         """
+        from delta_core.errors import InputError
+        from delta_core.loading import read_text
+        from delta_core.trajectory.csvio import MAX_FILE_BYTES
+
         p = Path(path)
-        if not p.exists():
-            raise TrajectoryInputError(f"trajectory file '{p}' does not exist")
-        if not p.is_file():              # a FIFO or a device would block or never end
-            raise TrajectoryInputError(f"trajectory file '{p}' is not a regular file")
-        if p.stat().st_size > MAX_CSV_BYTES:
-            raise TrajectoryInputError(f"trajectory file '{p}' is {p.stat().st_size} bytes: at most "
-                                       f"{MAX_CSV_BYTES} bytes")
+        try:    # regular files only (a FIFO would block), bounded, strict UTF-8
+            text = read_text(p, MAX_FILE_BYTES)
+        except InputError as exc:
+            raise TrajectoryInputError(f"trajectory file '{p}' {exc.reason}") from None
         try:
-            with p.open(newline="", encoding="utf-8") as fh:
-                rows = list(csv.reader(fh))
-        except UnicodeDecodeError as exc:
-            raise TrajectoryInputError(f"{p}: not a text CSV file (byte {exc.start} is not UTF-8)") from None
+            rows = list(csv.reader(io.StringIO(text)))
         except csv.Error as exc:
-            raise TrajectoryInputError(f"{p}: not a CSV file ({exc})") from None
-        except OSError as exc:
-            raise TrajectoryInputError(f"{p}: cannot be read ({exc.strerror})") from None
+            raise TrajectoryInputError(f"{p}: is not valid CSV ({exc})") from None
         rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
         if not rows:
             raise TrajectoryInputError(f"{p}: empty file")
@@ -177,7 +173,8 @@ class JointTrajectory:
         need = ["t", "q1", "q2", "q3"]
         missing = [c for c in need if c not in header]
         if missing:
-            raise TrajectoryInputError(f"{p}: missing column(s) {missing} (have {header})")
+            shown = [h if len(h) <= 16 and h.isidentifier() else "?" for h in header[:12]]  # never file content
+            raise TrajectoryInputError(f"{p}: missing column(s) {missing} (have {shown})")
         data = []
         for k, r in enumerate(rows[1:], start=2):
             if len(r) != len(header):

@@ -119,7 +119,7 @@ def test_hostile_inputs_are_typed_one_line_errors(emulator_process, tmp_path):
         hw("move", "--port", port, "--joints", "0.3", "0.3", "0.3", "--time", "1e9"))
     binary = tmp_path / "bin.csv"
     binary.write_bytes(bytes(range(256)) * 8)
-    assert "not a text CSV" in one_line_error(
+    assert "binary, not text" in one_line_error(
         hw("run", "--port", port, "--robot", "3rus", "--trajectory", str(binary)))
     bad = tmp_path / "robot.yaml"
     bad.write_text("family: [rus\n")
