@@ -59,16 +59,18 @@ def _inertia(m, com, I):
 
 def build(desc) -> PinocchioDelta:
     """The Pinocchio model of model 1 of ``desc`` (family rus or pus)."""
-    rus = desc.family == "rus"
+    # an independent engine builds its own joints: a revolute arm or a prismatic slider, by the
+    # actuator kind the family declares (delta_core.kinematics.<family>.ACTUATOR_KIND)
+    rotary = desc.kinematics.ACTUATOR_KIND == "rotary"
     model = pin.Model()
     model.gravity = pin.Motion(np.array([0.0, 0.0, -desc.g]), np.zeros(3))
-    I1 = np.array(desc.I1, float) if rus else np.zeros((3, 3))
+    I1 = np.array(desc.I1, float) if rotary else np.zeros((3, 3))
     I2 = np.array(desc.I2, float)
     tips, actuated = [], []
     for i, alpha in enumerate(desc.alpha):
         Rz = pin.utils.rotate("z", alpha)
         base = pin.SE3(Rz, Rz @ np.array([desc.R, 0.0, 0.0]))
-        if rus:
+        if rotary:
             j = model.addJoint(0, pin.JointModelRY(), base, f"theta{i + 1}")
             model.appendBodyToJoint(j, _inertia(desc.m1, (0.5 * desc.L1, 0, 0), I1), pin.SE3.Identity())
             elbow = pin.SE3(np.eye(3), np.array([desc.L1, 0.0, 0.0]))
@@ -91,7 +93,7 @@ def build(desc) -> PinocchioDelta:
         D = pin.utils.rotate("z", alpha) @ np.array([desc.r, 0.0, 0.0])
         anchors.append(model.addFrame(pin.Frame(f"anchor{i + 1}", jp, 0, pin.SE3(np.eye(3), D),
                                                 pin.FrameType.OP_FRAME)))
-    return PinocchioDelta(model, rus, tuple(tips), tuple(anchors), tuple(actuated))
+    return PinocchioDelta(model, rotary, tuple(tips), tuple(anchors), tuple(actuated))
 
 
 def from_core(robot: PinocchioDelta, s, ds, dds):

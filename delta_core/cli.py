@@ -92,14 +92,12 @@ def _model(text: str) -> int:
 
 
 def _effort_unit(desc) -> str:
-    return "N" if desc.family == "pus" else "N·m"
+    return desc.effort_unit
 
 
 def _coordinate_names(desc) -> list[str]:
     """Names of the 12 model-1 coordinates in SPEC order."""
-    if desc.family == "pus":
-        return ["d1", "d2", "d3", "theta1", "theta2", "theta3", "gamma1", "gamma2", "gamma3", "x", "y", "z"]
-    return ["theta1", "theta2", "theta3", "psi1", "psi2", "psi3", "gamma1", "gamma2", "gamma3", "x", "y", "z"]
+    return [*desc.joint_names, *desc.kinematics.PASSIVE_NAMES, "x", "y", "z"]
 
 
 def _fmt_point(p) -> str:
@@ -143,9 +141,7 @@ class Progress:
 
 
 def _key_dimensions(desc) -> str:
-    if desc.family == "pus":
-        return f"l={desc.L2:g} R={desc.R:g} r={desc.r:g} m"
-    return f"L1={desc.L1:g} L2={desc.L2:g} R={desc.R:g} r={desc.r:g} m"
+    return desc.kinematics.key_dimensions(desc)
 
 
 def cmd_presets(args) -> int:
@@ -254,28 +250,20 @@ def _make_path(desc, args):
     for opt in ("center", "radius", "pitch", "p_from", "p_to", "vmax", "amax", "period"):
         if getattr(args, opt) is not None and opt not in PATH_OPTIONS[kind]:
             raise UsageError(f"{_FLAG.get(opt, '--' + opt)} does not apply to --path {kind}")
-    home = np.asarray(desc.home, dtype=float)
-    center = np.asarray(args.center, dtype=float) if args.center is not None else home
-    if kind == "reference":
-        path = tr.reference(desc, period=args.period)
-    elif kind == "circle":
-        path = tr.Circle(center, _require(args, "radius", kind), _require(args, "period", kind))
-    elif kind == "helix":
-        path = tr.Helix(center, _require(args, "radius", kind), _require(args, "period", kind),
-                        _require(args, "pitch", kind))
-    elif kind == "line":
-        p0 = np.asarray(args.p_from, dtype=float) if args.p_from is not None else home
-        path = tr.Line(p0, np.asarray(_require(args, "p_to", kind), dtype=float),
-                       _require(args, "duration", kind))
-    elif kind == "p2p":
-        p0 = np.asarray(args.p_from, dtype=float) if args.p_from is not None else home
-        path = tr.PointToPoint(p0, np.asarray(_require(args, "p_to", kind), dtype=float),
-                               _require(args, "vmax", kind), _require(args, "amax", kind))
+    spec = dict(kind=kind, center=args.center, start=args.p_from, period=args.period)
+    if kind in ("circle", "helix"):
+        spec.update(radius=_require(args, "radius", kind), period=_require(args, "period", kind))
+        if kind == "helix":
+            spec["pitch"] = _require(args, "pitch", kind)
+    elif kind in ("line", "p2p"):
+        spec["end"] = _require(args, "p_to", kind)
+        if kind == "line":
+            spec["duration"] = _require(args, "duration", kind)
+        else:
+            spec.update(v_max=_require(args, "vmax", kind), a_max=_require(args, "amax", kind))
     elif kind == "pick-and-place":
-        limits = {k: v for k, v in (("v_max", args.vmax), ("a_max", args.amax)) if v is not None}
-        path = tr.PickAndPlace.for_robot(desc, **limits)
-    else:  # argparse's choices make this unreachable
-        raise UsageError(f"unknown path {kind!r}")
+        spec.update(v_max=args.vmax, a_max=args.amax)
+    path = tr.make_path(desc, spec)     # the one factory (the ROS trajectory generator uses it too)
     return path, tr.default_duration(path)
 
 

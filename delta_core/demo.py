@@ -68,8 +68,7 @@ def _rel(a, b):
 
 def comparison_table(desc, scenarios) -> str:
     """The model-1 / model-2 table of max |τ_i| and dτ_i for several periods."""
-    unit = "N" if desc.family == "pus" else "N·m"
-    sym = "F" if desc.family == "pus" else "τ"
+    unit, sym = desc.effort_unit, desc.kinematics.EFFORT_SYMBOL
     head = (f"{'T [s]':>6} {'joint':<7}"
             f"{'max|' + sym + '| m1':>14}{'max|' + sym + '| m2':>14}{'rel.diff':>10}"
             f"{'d' + sym + ' m1':>12}{'d' + sym + ' m2':>12}{'rel.diff':>10}")
@@ -138,8 +137,8 @@ def run(out: Path, rate_hz: float = 1000.0, stream=None) -> int:
         slow, fast = (run_scenario(desc, T, rate_hz) for T in (10.0, 1.0))
         say(comparison_table(desc, (slow, fast)))
         ratio = inertial_scaling(slow, fast)
-        say(f"model difference max|{'F' if desc.family == 'pus' else 'τ'}2 - "
-            f"{'F' if desc.family == 'pus' else 'τ'}1|: T = 10 s "
+        sym = desc.kinematics.EFFORT_SYMBOL
+        say(f"model difference max|{sym}2 - {sym}1|: T = 10 s "
             f"{np.abs(slow.m2.tau - slow.m1.tau).max():.4g}, T = 1 s {np.abs(fast.m2.tau - fast.m1.tau).max():.4g}"
             f" -> ratio {ratio:.4f} (purely inertial: (10/1)² = 100)")
         say("")

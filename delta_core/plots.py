@@ -24,6 +24,7 @@ from typing import Mapping
 import numpy as np
 
 from .errors import InputError, check_finite
+from .kinematics import family
 
 # Legends sit beside the axes: they never hide a curve, and matplotlib's
 # loc="best" search costs ~0.5 s per figure on 10 000-sample curves.
@@ -72,11 +73,10 @@ def _series(name, v, n) -> np.ndarray:
 
 def _labels(desc):
     """(effort symbol, effort unit, joint symbol, joint unit) of a family."""
-    if desc is not None and getattr(desc, "family", "rus") == "pus":
-        return "F", "N", "d", "m"
     if desc is None:
         return "τ", "N·m or N", "q", "rad or m"
-    return "τ", "N·m", "θ", "rad"
+    fam = family(desc)
+    return fam.EFFORT_SYMBOL, fam.EFFORT_UNIT, fam.JOINT_SYMBOL, fam.JOINT_UNIT
 
 
 def _as_mapping(results) -> Mapping:
@@ -200,19 +200,15 @@ def plot_joints(ik, t, path, desc=None, title: str | None = None) -> Path:
 
 def _robot_segments(desc, q, P):
     """Base triangle, actuator segments, rods and platform triangle at one pose (base frame)."""
-    from .kinematics import family, leg_rotations
+    from .kinematics import leg_rotations
 
     Rz = leg_rotations(desc)
-    q = np.asarray(q, dtype=float)[None]
-    B = np.einsum("lij,lj->li", Rz, family(desc).elbow(desc, q)[0][0])
+    fam = family(desc)
+    B = np.einsum("lij,lj->li", Rz, fam.elbow(desc, np.asarray(q, dtype=float)[None])[0][0])
     A = np.einsum("lij,j->li", Rz, np.array([desc.R, 0.0, 0.0]))
     D = np.asarray(P, dtype=float) + np.einsum("lij,j->li", Rz, np.array([desc.r, 0.0, 0.0]))
-    if desc.family == "pus":
-        lo, hi = desc.joint_limits
-        # the slider rails, drawn over the travel range
-        acts = [(Rz[i] @ [desc.R, 0.0, -lo], Rz[i] @ [desc.R, 0.0, -hi]) for i in range(3)]
-    else:
-        acts = [(A[i], B[i]) for i in range(3)]
+    seg = fam.actuator_segments(desc, q)                       # leg frame, (3, 2, 3)
+    acts = [(Rz[i] @ seg[i, 0], Rz[i] @ seg[i, 1]) for i in range(3)]
     return A, acts, B, D
 
 
@@ -252,8 +248,7 @@ def path_figure(P, desc=None, q=None, title: str | None = None):
         for i in range(3):
             a0, a1 = acts[i]
             ax3.plot(*np.stack((a0, a1)).T, color="tab:blue", lw=2.5,
-                     label="arms" if (i == 0 and desc.family == "rus") else
-                     ("slider rails" if i == 0 else None))
+                     label=family(desc).ACTUATOR_LABEL if i == 0 else None)
             ax3.plot(*np.stack((B[i], D[i])).T, color="tab:gray", lw=1.2, label="rods" if i == 0 else None)
         pts = np.vstack((P, A, B, D, np.reshape(acts, (-1, 3))))
     else:

@@ -29,8 +29,11 @@ import numpy as np
 
 from .errors import DescriptionError, KinematicsError
 from .kinematics import check_pose
+from .kinematics.frames import FAMILIES as _FAMILY_MODULES
+from .presets import preset_data
+from .scenario import Scenario, scenario_from
 
-FAMILIES = ("rus", "pus")
+FAMILIES = tuple(_FAMILY_MODULES)   # the registered kinematics families (kinematics.FAMILIES)
 
 
 def _slender(m: float, L: float) -> tuple:
@@ -101,6 +104,9 @@ class RobotDescription:
     max_cond_passive: float = 1.0e3
     drive: Drive = field(default_factory=Drive)
     notes: str = ""
+    # reference path, start point, disturbance and gain sets (delta_core.scenario); data about
+    # how the robot is exercised, not the robot itself: left out of equality and hashing
+    scenario: Scenario | None = field(default=None, compare=False)
 
     def __post_init__(self):
         src = self.name if isinstance(self.name, str) else None
@@ -110,8 +116,8 @@ class RobotDescription:
             raise DescriptionError("notes", f"must be a string, got {self.notes!r}", src)
         if self.family not in FAMILIES:
             raise DescriptionError("family", f"must be one of {FAMILIES}, got {self.family!r}", src)
-        pos = ["R", "r", "L2"] + (["L1"] if self.family == "rus" else [])
-        for n in pos:
+        fam = _FAMILY_MODULES[self.family]
+        for n in fam.LENGTH_FIELDS:
             v = getattr(self, n)
             if not _is_num(v) or v <= 0:
                 raise DescriptionError(n, f"must be a positive length in m, got {v!r}", src)
@@ -128,8 +134,7 @@ class RobotDescription:
             raise DescriptionError("joint_limits", f"low must be below high, got {lim}", src)
         object.__setattr__(self, "joint_limits", lim)
         object.__setattr__(self, "home", _tuple_of(self.home, 3, "home", src))
-        L1 = self.L1 if self.family == "rus" else 0.0
-        I1 = _slender(self.m1, L1) if self.I1 is None else self.I1
+        I1 = _slender(self.m1, fam.actuator_length(self)) if self.I1 is None else self.I1
         I2 = _slender(self.m2, self.L2) if self.I2 is None else self.I2
         object.__setattr__(self, "I1", _inertia(I1, "I1", src))
         object.__setattr__(self, "I2", _inertia(I2, "I2", src))
@@ -141,6 +146,8 @@ class RobotDescription:
             object.__setattr__(self, "drive", _drive_from(self.drive, src))
         elif not isinstance(self.drive, Drive):
             raise DescriptionError("drive", f"must be a mapping of drive fields, got {self.drive!r}", src)
+        if self.scenario is not None:
+            object.__setattr__(self, "scenario", scenario_from(self.scenario, src))
         # A description whose home pose is unreachable is useless: refuse it now.
         try:
             check_pose(self, np.asarray(self.home, dtype=float))
@@ -149,12 +156,22 @@ class RobotDescription:
 
     # convenience views (derived, never stored twice)
     @property
+    def kinematics(self):
+        """The family module (``kinematics.rus`` / ``pus``): names, units, elbow, leg IK, actuator body."""
+        return _FAMILY_MODULES[self.family]
+
+    @property
     def joint_names(self) -> tuple:
-        return ("theta1", "theta2", "theta3") if self.family == "rus" else ("d1", "d2", "d3")
+        return self.kinematics.JOINT_NAMES
 
     @property
     def joint_unit(self) -> str:
-        return "rad" if self.family == "rus" else "m"
+        return self.kinematics.JOINT_UNIT
+
+    @property
+    def effort_unit(self) -> str:
+        """Unit of the actuator effort: N·m (torque, rotary) or N (force, linear)."""
+        return self.kinematics.EFFORT_UNIT
 
     @property
     def I1_array(self) -> np.ndarray:
@@ -176,6 +193,10 @@ class RobotDescription:
         d["home"] = list(self.home)
         d["I1"] = [list(row) for row in self.I1]
         d["I2"] = [list(row) for row in self.I2]
+        if self.scenario is None:
+            del d["scenario"]
+        else:
+            d["scenario"] = self.scenario.to_dict()
         return d
 
 
@@ -224,33 +245,21 @@ TAU = 2.0 * math.pi
 
 
 def _presets() -> dict:
-    """The four parameter sets of SPEC §1 (built on demand: no module state)."""
-    return {
-        "3rus": dict(
-            name="3rus", family="rus", L1=0.3, L2=0.8, R=0.266, r=0.04,
-            m1=0.42, m2=2 * 0.2, mp=0.75, joint_limits=(-1.2, 1.75),
-            home=(0.0, 0.0, -0.7),
-            # ~100 rad/s² on one joint within the 17.5 N·m budget (≈ 8e5 steps/s²): 6e5 with margin
-            drive=dict(gear_ratio=10.0, motor_torque_Nm=3.5, max_accel_steps_s2=6.0e5),
-            notes="3RUS built at the lab (Bảng 1.2)"),
-        "3pus": dict(
-            name="3pus", family="pus", L2=0.242, R=0.16, r=0.029,
-            m1=0.12, m2=2 * 0.15, mp=0.2, joint_limits=(0.05, 0.6),
-            home=(0.0, 0.0, -0.5),
-            drive=dict(lead_m=0.005, motor_torque_Nm=1.5),
-            notes="3PUS built at the lab (Bảng 1.3); slider travel d downward"),
-        "3rus-li-xu": dict(
-            name="3rus-li-xu", family="rus", L1=0.2, L2=0.2, R=0.16, r=0.12,
-            alpha=(0.0, math.pi / 2, math.pi), m1=0.3, m2=0.1, mp=0.4,
-            joint_limits=(-1.5, 1.9), home=(0.0, 0.0, -0.29),
-            notes="Li & Xu 2005 validation set (Bảng 3.1)"),
-        "3rus-staicu": dict(
-            name="3rus-staicu", family="rus", L1=0.1, L2=0.35, R=0.35, r=0.175,
-            alpha=(math.pi / 3, math.pi, -math.pi / 3), m1=2.5, m2=2 * 5 + 2 * 2,
-            mp=15.0, I1=(0.05, 0.1, 0.1), I2=(0.8, 0.4, 0.8),
-            joint_limits=(-1.5, 1.9), home=(0.0, 0.0, -0.3331),
-            notes="Staicu 2003 (§3.4.1.3); z mirrored: z_ours = -z_Staicu"),
-    }
+    """The four parameter sets of SPEC §1 with their scenarios (``delta_core.presets``, built on demand)."""
+    return preset_data()
+
+
+def scenario_of(desc) -> Scenario:
+    """The description's scenario, its disturbance and gain sets completed from its family's built robot.
+
+    A description without a scenario (a user's file) keeps no path and no start
+    point (``trajectory.reference`` then gives a circle about the home pose).
+    """
+    own = desc.scenario if desc.scenario is not None else Scenario()
+    if own.disturbance is not None and own.gains is not None:
+        return own
+    built = preset_data()[desc.kinematics.BUILT_ROBOT]["scenario"]
+    return own.completed(scenario_from(built))
 
 
 def preset_names() -> tuple:
@@ -268,8 +277,10 @@ def from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> RobotDes
     for k in ("name", "family", "R", "r", "L2", "m1", "m2", "mp"):
         if k not in data:
             raise DescriptionError(k, "is required", source)
-    if data.get("family") == "rus" and "L1" not in data:
-        raise DescriptionError("L1", "is required for family 'rus'", source)
+    fam = _FAMILY_MODULES.get(data["family"]) if isinstance(data.get("family"), str) else None
+    for k in () if fam is None else fam.LENGTH_FIELDS:
+        if k not in data:
+            raise DescriptionError(k, f"is required for family '{data['family']}'", source)
     kw = dict(data)
     try:
         desc = RobotDescription(**kw)
@@ -305,6 +316,9 @@ def load_robot(name_or_path: str | Path) -> RobotDescription:
         if base is None:
             raise DescriptionError("preset", f"unknown preset {data['preset']!r}", str(path))
         merged = dict(base)
+        if data.get("name", base["name"]) != base["name"]:
+            # another robot built on the preset: the preset's scenario is not its own
+            merged.pop("scenario", None)
         merged.update({k: v for k, v in data.items() if k != "preset"})
         data = merged
     return from_mapping(data, str(path))

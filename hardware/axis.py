@@ -149,7 +149,7 @@ class BoardConfig:
                          **axis_overrides) -> "BoardConfig":
         """Axes of a robot description: drive fields, joint limits -> step limits."""
         d = desc.drive
-        kind = "rotary" if desc.family == "rus" else "linear"
+        kind = desc.kinematics.ACTUATOR_KIND
         base = dict(kind=kind, steps_per_rev=d.steps_per_rev, gear_ratio=float(d.gear_ratio),
                     lead_m=float(d.lead_m), max_step_rate_hz=float(d.max_step_rate_hz),
                     max_accel_steps_s2=float(d.max_accel_steps_s2),

@@ -14,10 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics import compiled
-from ..dynamics.reduced import mixed_matrices
+from ..dynamics.backend import backend
 from ..errors import InputError, SingularityError
-from ..kinematics import conditioning, forward_kinematics
 
 
 @dataclass(frozen=True)
@@ -55,6 +53,7 @@ class Controller:
         self.desc = desc
         self.design_model = int(design_model)
         self.gains = gains
+        self._backend = backend(desc, self.design_model)   # compiled or numpy, chosen once
         self.reset()
 
     def reset(self) -> None:
@@ -65,6 +64,13 @@ class Controller:
     def state(self) -> dict:
         """A copy of the internal state (arrays), for logging and tests."""
         return {k: np.array(v) for k, v in self._state.items()}
+
+    def logged(self) -> dict:
+        """What a logger records every tick (no copies: copy what you keep).
+
+        The RBF-SMC's network weights ``"W"``; nothing for the others.
+        """
+        return {}
 
     def _dt(self, t: float) -> float:
         if not np.isfinite(t):
@@ -77,30 +83,7 @@ class Controller:
 
     def model_terms(self, q, dq):
         """(M̄, C̄, ḡ) of the design model at the measured state; refuses singular states."""
-        if compiled.HAVE_NUMBA:
-            K = q.shape[0]
-            p = compiled.packed(self.desc)
-            if K == 1:      # the common case, without the stacking below
-                M, C, g, _, s, _, ok, ca, cp = compiled.kernel(p, self.design_model, q[0], dq[0])
-                if ok and ca <= self.desc.max_cond_active and cp <= self.desc.max_cond_passive:
-                    return M[None], C[None], g[None]
-            M, C, g = np.empty((K, 3, 3)), np.empty((K, 3, 3)), np.empty((K, 3))
-            for k in range(K):
-                M[k], C[k], g[k], _, s, _, ok, ca, cp = compiled.kernel(
-                    p, self.design_model, np.ascontiguousarray(q[k]), np.ascontiguousarray(dq[k]))
-                if not (ok and ca <= self.desc.max_cond_active and cp <= self.desc.max_cond_passive):
-                    P = s[-3:] if ok else None
-                    raise SingularityError("measured configuration is singular or near-singular "
-                                           f"(conditioning {ca:.3g} active, {cp:.3g} passive); "
-                                           "no torque can be computed", k if K > 1 else None, P)
-            return M, C, g
-        P = forward_kinematics(self.desc, q, check=False)
-        act, pas = conditioning(self.desc, q, np.atleast_2d(P))
-        if not (np.all(act <= self.desc.max_cond_active) and np.all(pas <= self.desc.max_cond_passive)
-                and np.all(np.isfinite(P))):
-            raise SingularityError("measured configuration is singular or near-singular; "
-                                   "no torque can be computed", None, np.atleast_2d(P)[0])
-        return mixed_matrices(self.desc, self.design_model, q, dq)
+        return self._backend.design_terms(q, dq)
 
     def update(self, t: float, desired: JointTarget, measured: JointMeasurement) -> np.ndarray:
         single = np.ndim(measured.q) == 1

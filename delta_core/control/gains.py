@@ -1,11 +1,11 @@
 """Gain sets of the four controllers: ``text`` (thesis §4.3, the default),
-``code`` (the appendix Matlab values) and ``tuned`` (ours, see README), or a
-YAML file / mapping.  Every gain is a diagonal given as 3 numbers (or one
+``code`` (the appendix Matlab values) and ``tuned`` (ours, see docs/control.md),
+or a YAML file / mapping.  Every gain is a diagonal given as 3 numbers (or one
 number broadcast to the three joints).
 
-The appendix gives gains for the 3RUS only; its model-1 and model-2 programs
-use different values (SMC 80/80/Λ 80 vs 400/400/Λ 200).  For the 3PUS the
-``code`` set reuses the 3RUS appendix values (documented, not invented).
+The named sets are scenario data of the robot (``delta_core.presets``, or a
+user's robot file ``scenario: {gains: ...}``); a robot without its own borrows
+those of its family's built robot (``robot.scenario_of``).
 """
 from __future__ import annotations
 
@@ -92,35 +92,18 @@ class RBFGains:
 
 
 GAIN_TYPES = {"pd": PDGains, "pid": PIDGains, "smc": SMCGains, "rbf-smc": RBFGains}
-RBF_NET = dict(chi=(1.0, 2.0, 3.0), c=(0.01, 0.02, 0.03))
 
 
-def _table(family: str, design_model: int) -> dict:
-    """All named sets for one family and design model (built on demand)."""
-    rus = family == "rus"
-    text = {
-        "pd": dict(kp=800, kd=100) if rus else dict(kp=300, kd=50),
-        "pid": dict(kp=800, kd=100, ki=150) if rus else dict(kp=300, kd=50, ki=80),
-        "smc": dict(k_pd=20, k_s=20, lam=10) if rus else dict(k_pd=15, k_s=80, lam=10),
-        "rbf-smc": dict(k=20 if rus else 15, lam=10, eta=1.1, gamma=200, **RBF_NET),
-    }
-    m1 = design_model == 1
-    code = {
-        "pd": dict(kp=2500, kd=150),
-        "pid": dict(kp=2500, kd=150, ki=150),
-        "smc": dict(k_pd=80, k_s=80, lam=80) if m1 else dict(k_pd=400, k_s=400, lam=200),
-        "rbf-smc": dict(k=80 if m1 else 400, lam=80 if m1 else 200, eta=1.1, gamma=200, **RBF_NET),
-    }
-    # Ours: moderate gains that respect the 1 kHz sampling (poles well below
-    # the Nyquist rate) and reach 1e-4 m on the perturbed plant; see README.
-    tuned = {
-        "pd": dict(kp=6400, kd=160),
-        "pid": dict(kp=6400, kd=160, ki=40000),
-        "smc": dict(k_pd=60, k_s=60, lam=150) if rus else dict(k_pd=400, k_s=80, lam=150),
-        "rbf-smc": dict(k=60, lam=150, eta=1.1, gamma=60, **RBF_NET) if rus
-        else dict(k=400, lam=150, eta=1.1, gamma=80, **RBF_NET),
-    }
-    return {"text": text, "code": code, "tuned": tuned}
+def _named_set(desc, name: str, controller: str, design_model: int) -> dict:
+    """The gains of a named set from the robot's scenario (``robot.scenario_of``; presets: ``delta_core.presets``)."""
+    from ..robot import scenario_of
+    table = scenario_of(desc).gains or {}
+    if name not in table or controller not in table[name]:
+        raise InputError("gains", f"robot {desc.name!r} has no gain set {name!r} for {controller}")
+    entry = table[name][controller]
+    if set(entry) <= {1, 2}:      # per design model
+        entry = entry[design_model]
+    return dict(entry)
 
 
 def gain_set_names() -> tuple:
@@ -137,7 +120,7 @@ def load_gains(controller: str, desc, design_model: int = 1, gains="text"):
     if gains is None:
         gains = "text"
     if isinstance(gains, str) and gains in gain_set_names():
-        data = _table(desc.family, int(design_model))[gains][controller]
+        data = _named_set(desc, gains, controller, int(design_model))
     elif isinstance(gains, (str, Path)):
         path = Path(gains)
         if not path.exists():

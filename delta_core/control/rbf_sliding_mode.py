@@ -27,6 +27,10 @@ class RBFSlidingMode(SlidingMode):
         super().reset()
         self._state["W"] = np.zeros((1, 3, 3))
 
+    def logged(self) -> dict:
+        """The network weights W (1 or K, 3, 3), recorded as ``SimulationResult.weights``."""
+        return {"W": self._state["W"]}
+
     def basis(self, v):
         """σ(v) (4.60), (K, 3)."""
         return np.exp(-((v - self.gains.c) ** 2) / self.gains.chi ** 2)

@@ -171,27 +171,12 @@ def inverse_dynamics_point(desc, P, dP, ddP, model: int = 1) -> np.ndarray:
     """τ_a of ONE platform sample (3,), through the compiled kernel (≈ 20 µs).
 
     Same refusals as ``inverse_dynamics`` (unreachable, joint limits, other
-    assembly mode, near-singular); falls back to it where numba is missing.
+    assembly mode, near-singular); the numpy route where numba is missing.
     """
-    from ..errors import SingularityError, UnreachableError, check_finite
-    from . import compiled
+    from ..errors import check_finite
+    from .backend import backend
     P, dP, ddP = (np.asarray(a, dtype=float).reshape(3) for a in (P, dP, ddP))
     for name, a in (("point", P), ("velocity", dP), ("acceleration", ddP)):
         check_finite(name, a)
-    if not compiled.HAVE_NUMBA:
-        return inverse_dynamics(desc, P, dP, ddP, model).tau
-    p = compiled.packed(desc)
-    tau, q, _, _, margin, ca, cp = compiled.inverse_dynamics_single(p, int(get_model(model) is model2) + 1, P, dP, ddP)
-    lo, hi = desc.joint_limits
-    if margin < 0:
-        raise UnreachableError("target is outside the workspace (the rod cannot reach)", None, P)
-    if np.any(q < lo) or np.any(q > hi):
-        leg = int(np.argmax((q < lo) | (q > hi)))
-        raise UnreachableError(f"joint {q[leg]:.6g} is outside the joint limits [{lo:.6g}, {hi:.6g}]", None, P, leg)
-    s = compiled.mixed_matrices_single(desc, 2, q, np.zeros(3))[4]
-    if np.abs(s[3:6] - P).max() > 1e-9:
-        raise UnreachableError("pose is in the other assembly mode (platform above the plane of the "
-                               "rods' elbow ends); forward kinematics would not return it", None, P)
-    if not (ca <= desc.max_cond_active and cp <= desc.max_cond_passive):
-        raise SingularityError(f"near a singularity: conditioning {ca:.4g} active, {cp:.4g} passive", None, P)
-    return tau
+    get_model(model)
+    return backend(desc, int(model)).inverse_dynamics_point(P, dP, ddP)

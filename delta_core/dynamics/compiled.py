@@ -21,21 +21,28 @@ from functools import lru_cache
 
 import numpy as np
 
-try:  # numba is a core dependency, but keep the suite usable where it is missing
-    from numba import njit
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    HAVE_NUMBA = False
+from ..jit import HAVE_NUMBA, njit  # noqa: F401  (HAVE_NUMBA re-exported for the benches)
+from ..kinematics import family
 
-    def njit(*a, **k):
-        return (lambda f: f) if not (a and callable(a[0])) else a[0]
+# the packed parameter vector: where each block starts
+ELBOW_CURVE = 30       # 12 numbers: B(q) = c0 + c_lin q + c_cos cos q + c_sin sin q (leg frame)
+ACTUATOR_CURVE = 42    # 12 numbers: the actuator's centre of mass, in the same form
+N_PACKED = 54
 
 
 def pack(desc) -> np.ndarray:
-    """Description → flat parameter vector for the kernel (see ``_unpack`` order)."""
-    return np.concatenate(([1.0 if desc.family == "rus" else 0.0, desc.R, desc.r, desc.L1, desc.L2,
-                            desc.m1, desc.m2, desc.mp, desc.g], desc.alpha,
-                           desc.I1_array.ravel(), desc.I2_array.ravel()))
+    """Description → flat parameter vector for the kernel.
+
+    [spin inertia eᵀ I1 e of the actuator (0: it does not rotate), R, r, L1, L2, m1, m2, mp, g,
+    α (3), I1 (9), I2 (9), elbow curve (12), actuator curve (12)]: the family enters only
+    as data (its ``curve``, ``actuator_curve`` and spin axis), so the kernel has no family branch.
+    """
+    fam = family(desc)
+    axis = fam.actuator_body(desc, np.zeros(3))[3]
+    spin = 0.0 if axis is None else float(axis @ desc.I1_array @ axis)
+    return np.concatenate(([spin, desc.R, desc.r, desc.L1, desc.L2, desc.m1, desc.m2, desc.mp, desc.g],
+                           desc.alpha, desc.I1_array.ravel(), desc.I2_array.ravel(),
+                           fam.curve(desc).ravel(), fam.actuator_curve(desc).ravel()))
 
 
 @lru_cache(maxsize=32)
@@ -167,12 +174,22 @@ def _acc_rot(Mb, Cb, I, G, dG, dq):
 
 
 @njit(cache=True)
-def _elbow(rus, R, L1, q):
-    if rus:
-        c, s = math.cos(q), math.sin(q)
-        return (np.array([R + L1 * c, 0.0, -L1 * s]), np.array([-L1 * s, 0.0, -L1 * c]),
-                np.array([-L1 * c, 0.0, L1 * s]))
-    return np.array([R, 0.0, -q]), np.array([0.0, 0.0, -1.0]), np.zeros(3)
+def curve_point(p, off, q):
+    """A point of a family curve (packed at p[off:off+12]) and its two q-derivatives, leg frame.
+
+    X(q) = c0 + c_lin q + c_cos cos q + c_sin sin q; X' = c_lin − c_cos sin q + c_sin cos q;
+    X'' = −c_cos cos q − c_sin sin q (the family modules' ``curve``).
+    """
+    c, s = math.cos(q), math.sin(q)
+    X = np.empty(3)
+    dX = np.empty(3)
+    ddX = np.empty(3)
+    for k in range(3):
+        c0, cl, cc, cs = p[off + k], p[off + 3 + k], p[off + 6 + k], p[off + 9 + k]
+        X[k] = c0 + cl * q + cc * c + cs * s
+        dX[k] = cl - cc * s + cs * c
+        ddX[k] = -cc * c - cs * s
+    return X, dX, ddX
 
 
 @njit(cache=True)
@@ -187,10 +204,9 @@ def kernel(p, model, q, dq):
     ok is False where FK has no solution; the conditioning measures are those
     of ``kinematics.conditioning`` (max over legs for the active one).
     """
-    rus = p[0] > 0.5
-    R, r, L1, L = p[1], p[2], p[3], p[4]
+    spin = p[0]
+    r, L = p[2], p[4]
     m1, m2, mp, g = p[5], p[6], p[7], p[8]
-    I1 = p[12:21].reshape(3, 3)
     I2 = p[21:30].reshape(3, 3)
     Rz = np.zeros((3, 3, 3))
     for i in range(3):
@@ -204,9 +220,12 @@ def kernel(p, model, q, dq):
     dB = np.zeros((3, 3))
     ddB = np.zeros((3, 3))
     C = np.zeros((3, 3))
+    dcA = np.zeros((3, 3))
+    ddcA = np.zeros((3, 3))
     for i in range(3):
-        b0, b1, b2 = _elbow(rus, R, L1, q[i])
+        b0, b1, b2 = curve_point(p, ELBOW_CURVE, q[i])
         B[i], dB[i], ddB[i] = b0, b1, b2
+        _, dcA[i], ddcA[i] = curve_point(p, ACTUATOR_CURVE, q[i])
         C[i] = _mv(Rz[i], (b0 - np.array([r, 0.0, 0.0])))
     # three-sphere intersection (equal radii L), working branch below the centres' plane
     ex = C[1] - C[0]
@@ -233,9 +252,13 @@ def kernel(p, model, q, dq):
     P = C[0] + x * ex + y * ey + sgn * math.sqrt(h2) * ez
     dBb = np.zeros((3, 3))
     ddBb = np.zeros((3, 3))
+    dcAb = np.zeros((3, 3))
+    ddcAb = np.zeros((3, 3))
     for i in range(3):
         dBb[i] = _mv(Rz[i], dB[i])
         ddBb[i] = _mv(Rz[i], ddB[i])
+        dcAb[i] = _mv(Rz[i], dcA[i])
+        ddcAb[i] = _mv(Rz[i], ddcA[i])
     ca_max, cp = _conditioning(P, C, dBb, Rz, L)
     if model == 1:
         a = np.zeros(3)
@@ -280,13 +303,11 @@ def kernel(p, model, q, dq):
         dR[3:, :] = -_solve(Phi[:, 3:], _mm(dPhi, Rm))
         # bodies (the Jacobian columns are sparse: write G = J R, Ġ = J̇ R + J Ṙ out)
         hL = 0.5 * L
-        f = 0.5 if rus else 1.0                 # actuator centre of mass: arm middle / slider
         G = np.empty((3, 3))
         dG = np.empty((3, 3))
         for i in range(3):
-            _acc_point(Mb, Cb, gb, m1, g, f, dBb[i], ddBb[i], dq[i], i)
-            if rus:
-                Mb[i, i] += I1[1, 1]            # arm spin about its joint axis (ω = q̇ ŷ)
+            _acc_point(Mb, Cb, gb, m1, g, 1.0, dcAb[i], ddcAb[i], dq[i], i)
+            Mb[i, i] += spin                    # actuator spin about its joint axis (ω = q̇ e)
             for k in range(3):
                 for j in range(3):
                     G[k, j] = dBb[i, k] * Rm[i, j] + hL * (ua[i, k] * Rm[3 + i, j] + ub[i, k] * Rm[6 + i, j])
@@ -327,12 +348,10 @@ def kernel(p, model, q, dq):
         dPhi[i, 3:6] = -2.0 * dw
     dR = np.zeros((6, 3))
     dR[3:, :] = -_solve(Phi[:, 3:], _mm(dPhi, Rm))
-    f = 0.5 if rus else 1.0
     for i in range(3):
-        _acc_point(Mb, Cb, gb, m1, g, f, dBb[i], ddBb[i], dq[i], i)
+        _acc_point(Mb, Cb, gb, m1, g, 1.0, dcAb[i], ddcAb[i], dq[i], i)
         _acc_point(Mb, Cb, gb, 0.5 * m2, g, 1.0, dBb[i], ddBb[i], dq[i], i)
-        if rus:
-            Mb[i, i] += I1[1, 1]
+        Mb[i, i] += spin
     _acc_trans(Mb, Cb, gb, mp + 1.5 * m2, g, Rm[3:6], dR[3:6])
     return Mb, Cb, gb, Rm, s, ds, True, ca_max, cp
 
@@ -414,44 +433,19 @@ def mixed_matrices_single(desc, model: int, q, dq):
 
 
 @njit(cache=True)
-def _leg_ik(rus, R, r, L1, L, alpha, P):
-    """Closed-form joint of one leg (same branches as kinematics.rus/pus.leg_ik); (q, margin)."""
-    ca, sa = math.cos(alpha), math.sin(alpha)
-    ex = ca * P[0] + sa * P[1] + r - R          # e = D' − (R, 0, 0) in the leg frame
-    ey = -sa * P[0] + ca * P[1]
-    ez = P[2]
-    if rus:
-        rho = math.hypot(ex, ez)
-        k = (ex * ex + ey * ey + ez * ez + L1 * L1 - L * L) / (2.0 * L1)
-        if rho == 0.0:
-            return 0.0, -1.0
-        ratio = k / rho
-        q = -math.atan2(ez, ex) - math.acos(min(1.0, max(-1.0, ratio)))
-        q = (q + math.pi) % (2.0 * math.pi) - math.pi
-        return q, 1.0 - abs(ratio)
-    h2 = L * L - ex * ex - ey * ey
-    return -ez - math.sqrt(max(h2, 0.0)), h2 / (L * L)
+def inverse_dynamics_single(p, model, q, P, dP, ddP):
+    """(τ, q̇, q̈, ok, cond_active, cond_passive) of one platform sample at joints q.
 
-
-@njit(cache=True)
-def inverse_dynamics_single(p, model, P, dP, ddP):
-    """(τ, q, q̇, q̈, margin, cond_active, cond_passive) of one platform sample.
-
-    IK in closed form, rates by (3.4)/(3.6) in the minimal form, then
-    τ = M̄ q̈ + C̄ q̇ + ḡ (4.12) — equal to (3.29) at an exact state.
+    q comes from the family's closed-form leg IK (``leg_ik_single``); the rates
+    by (3.4)/(3.6) in the minimal form, then τ = M̄ q̈ + C̄ q̇ + ḡ (4.12) —
+    equal to (3.29) at an exact state.  ok is False where FK of q fails.
     """
-    rus = p[0] > 0.5
-    R, r, L1, L = p[1], p[2], p[3], p[4]
-    q = np.zeros(3)
-    margin = 1.0
-    for i in range(3):
-        q[i], m = _leg_ik(rus, R, r, L1, L, p[9 + i], P)
-        margin = min(margin, m)
+    r = p[2]
     dq = np.zeros(3)
     ddq = np.zeros(3)
     for i in range(3):
         ca, sa = math.cos(p[9 + i]), math.sin(p[9 + i])
-        b0, b1, b2 = _elbow(rus, R, L1, q[i])
+        b0, b1, b2 = curve_point(p, ELBOW_CURVE, q[i])
         Bb = np.array([ca * (b0[0] - r) - sa * b0[1], sa * (b0[0] - r) + ca * b0[1], b0[2]])
         dBb = np.array([ca * b1[0] - sa * b1[1], sa * b1[0] + ca * b1[1], b1[2]])
         ddBb = np.array([ca * b2[0] - sa * b2[1], sa * b2[0] + ca * b2[1], b2[2]])
@@ -462,4 +456,4 @@ def inverse_dynamics_single(p, model, P, dP, ddP):
         ddq[i] = (_dot(w, ddP) + _dot(dw, dw) - _dot(w, ddBb) * dq[i] * dq[i]) / den
     Mb, Cb, gb, Rm, s, ds, ok, cact, cpas = kernel(p, model, q, dq)
     tau = _mv(Mb, ddq) + _mv(Cb, dq) + gb
-    return tau, q, dq, ddq, margin if ok else -1.0, cact, cpas
+    return tau, dq, ddq, ok, cact, cpas

@@ -13,7 +13,7 @@ import numpy as np
 from . import pus, rus
 from .vectors import vec3
 
-FAMILIES: dict[str, ModuleType] = {"rus": rus, "pus": pus}
+FAMILIES: dict[str, ModuleType] = {m.FAMILY: m for m in (rus, pus)}   # add a family here
 
 
 def family(desc) -> ModuleType:

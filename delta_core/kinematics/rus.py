@@ -2,18 +2,43 @@
 
 In leg frame i (SPEC §1): ``A = (R, 0, 0)``, ``B(θ) = A + L1 (cos θ, 0, -sin θ)``
 (θ > 0 swings the arm down).  This module is the family-specific part the
-kinematics registry finds by name; everything else (rod, platform,
-constraints, dynamics) is shared with the 3PUS.
+kinematics registry finds by name (``kinematics.FAMILIES``); everything else
+(rod, platform, constraints, dynamics) is shared with the 3PUS.  It is the
+only place that knows the 3RUS: names, units, the actuator body and its
+drawing, the closed-form leg IK (numpy and compiled) and the coefficients
+the compiled kernel reads the elbow from.  ``tests/core/test_families.py``
+runs every public name of this interface over every registered family.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from ..jit import njit
 from .vectors import vec3
 
 FAMILY = "rus"
+TITLE = "3RUS (rotary arms)"
 JOINT_NAMES = ("theta1", "theta2", "theta3")
+JOINT_SYMBOL = "θ"
 JOINT_UNIT = "rad"
+EFFORT_SYMBOL = "τ"
+EFFORT_UNIT = "N·m"
+PASSIVE_NAMES = ("psi1", "psi2", "psi3", "gamma1", "gamma2", "gamma3")   # a_i = ψ_i, b_i = γ_i
+ACTUATOR_KIND = "rotary"            # the drive train turns (gear ratio, no lead screw)
+ACTUATOR_LABEL = "arms"
+LENGTH_FIELDS = ("R", "r", "L2", "L1")   # positive lengths a description of this family needs
+BUILT_ROBOT = "3rus"                # the preset whose scenario (gain sets) robots of this family borrow
+
+
+def actuator_length(desc) -> float:
+    """Length of the actuator body (the arm), for its default slender-bar inertia."""
+    return desc.L1
+
+
+def key_dimensions(desc) -> str:
+    return f"L1={desc.L1:g} L2={desc.L2:g} R={desc.R:g} r={desc.r:g} m"
 
 
 def elbow(desc, q):
@@ -28,6 +53,21 @@ def elbow(desc, q):
     dB = vec3(-L1 * s, z, -L1 * c)
     ddB = vec3(-L1 * c, z, L1 * s)
     return B, dB, ddB
+
+
+def curve(desc) -> np.ndarray:
+    """B(q) = c0 + c_lin q + c_cos cos q + c_sin sin q (leg frame): rows c0, c_lin, c_cos, c_sin, (4, 3).
+
+    The same elbow as ``elbow``, as data: the compiled kernel evaluates it
+    without knowing the family (the contract test checks both agree).
+    """
+    return np.array([[desc.R, 0.0, 0.0], [0.0, 0.0, 0.0], [desc.L1, 0.0, 0.0], [0.0, 0.0, -desc.L1]])
+
+
+def actuator_curve(desc) -> np.ndarray:
+    """The arm's centre of mass A + L1/2 (cos θ, 0, -sin θ) in the form of ``curve``, (4, 3)."""
+    h = 0.5 * desc.L1
+    return np.array([[desc.R, 0.0, 0.0], [0.0, 0.0, 0.0], [h, 0.0, 0.0], [0.0, 0.0, -h]])
 
 
 def leg_ik(desc, e):
@@ -52,6 +92,23 @@ def leg_ik(desc, e):
     return q, margin
 
 
+@njit(cache=True)
+def leg_ik_single(R, r, L1, L, alpha, P):
+    """``leg_ik`` of one leg for the compiled routes: (θ, margin) at platform point P (base frame)."""
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    ex = ca * P[0] + sa * P[1] + r - R          # e = D' − (R, 0, 0) in the leg frame
+    ey = -sa * P[0] + ca * P[1]
+    ez = P[2]
+    rho = math.hypot(ex, ez)
+    k = (ex * ex + ey * ey + ez * ez + L1 * L1 - L * L) / (2.0 * L1)
+    if rho == 0.0:
+        return 0.0, -1.0
+    ratio = k / rho
+    q = -math.atan2(ez, ex) - math.acos(min(1.0, max(-1.0, ratio)))
+    q = (q + math.pi) % (2.0 * math.pi) - math.pi
+    return q, 1.0 - abs(ratio)
+
+
 def actuator_body(desc, q):
     """Centre of mass of the arm (leg frame) with its q-derivatives, and its spin axis.
 
@@ -61,3 +118,10 @@ def actuator_body(desc, q):
     B, dB, ddB = elbow(desc, q)
     A = np.array([desc.R, 0.0, 0.0])
     return A + 0.5 * (B - A), 0.5 * dB, 0.5 * ddB, np.array([0.0, 1.0, 0.0])
+
+
+def actuator_segments(desc, q) -> np.ndarray:
+    """What a drawing shows of each actuator, leg frame, (3, 2, 3): the arm from A to B(θ)."""
+    B = elbow(desc, np.asarray(q, dtype=float)[None])[0][0]
+    A = np.broadcast_to([desc.R, 0.0, 0.0], (3, 3))
+    return np.stack((A, B), axis=1)

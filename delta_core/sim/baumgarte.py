@@ -16,10 +16,10 @@ with time constant 1/α.  That drift is what ``constraint_residual`` reports
 
 Integrated by scipy's ``solve_ivp`` between control ticks (the thesis used
 ode45; ``method`` may be any solve_ivp method: "RK45", "DOP853", "LSODA",
-"Radau", ...).  The API mirrors ``Plant``: ``initial_state``, ``step(state,
-τ, dt)``, ``platform``, ``constraint_residual``, ``energy``; ``simulate``
-runs the same ZOH closed loop as ``sim.closed_loop.simulate`` (which rebuilds
-its state from (q, q̇) and so cannot drive a 2n-state plant).
+"Radau", ...).  It implements the plant interface of ``sim.plant`` (``start``,
+``joints``, ``step``, ``saturate``, ``batch``, ``observe``, ``residuals``) on its
+2n-coordinate state, so ``sim.closed_loop.simulate`` drives it as it drives
+``Plant``; ``simulate`` here only changes the default plant.
 
 This module is the reference the faster plant is measured against, not the
 production plant: it is kept deliberately literal (dense matrices, np.linalg.inv).
@@ -27,19 +27,18 @@ production plant: it is kept deliberately literal (dense matrices, np.linalg.inv
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..control import JointMeasurement, JointTarget
 from ..dynamics import energies, get_model, matrices
 from ..dynamics.reduced import mixed_state
 from ..errors import InputError, SingularityError, check_finite
 from ..kinematics import conditioning, inverse_kinematics
-from .closed_loop import SimulationResult, run_setup
+from . import closed_loop
+from .closed_loop import SimulationResult
 from .plant import PlantState, spec_disturbance, torque_limits
 
 # thesis constants (appendix xvdot / xvdot_error)
@@ -128,17 +127,46 @@ class BaumgartePlant:
         single = np.ndim(state.q) == 1
         return BaumgarteState(float(state.t), st.s[0] if single else st.s, st.ds[0] if single else st.ds)
 
+    # -- the plant interface driven by sim.closed_loop.simulate ---------------
+    n_robots = 1
+
+    def start(self, P0) -> BaumgarteState:
+        """The robot at rest at P0, state rows (1, n)."""
+        return self.initial_state(np.atleast_2d(np.asarray(P0, dtype=float)))
+
+    def joints(self, state: BaumgarteState):
+        """(q, q̇) the controller measures: the first three coordinates and rates."""
+        return state.q, state.dq
+
+    def at(self, state: BaumgarteState, t: float) -> BaumgarteState:
+        """The same state on the clock of record t."""
+        return replace(state, t=float(t))
+
+    def batch(self, states) -> BaumgarteState:
+        """Recorded states as one batch (T·K, n)."""
+        n = self.n_coords
+        return BaumgarteState(0.0, np.asarray([st.s for st in states]).reshape(-1, n),
+                              np.asarray([st.ds for st in states]).reshape(-1, n))
+
+    def observe(self, state: BaumgarteState, batched: bool = False):
+        """(s, ṡ) (K, n): they are the state here (drift included)."""
+        return np.atleast_2d(state.s), np.atleast_2d(state.ds)
+
+    def residuals(self, s, ds):
+        """Per-sample drift (max |f(s)|, max |Φ_s ṡ|) of states (N, n), batched."""
+        mod = get_model(self.model)
+        f = np.abs(mod.constraints(self.desc, s)).max(axis=-1)
+        v = np.abs(np.einsum("nij,nj->ni", mod.constraint_jacobian(self.desc, s), ds)).max(axis=-1)
+        return f, v
+
     def platform(self, state: BaumgarteState) -> np.ndarray:
         """The platform centre is a state coordinate here (the last three)."""
         return np.array(state.s[..., -3:])
 
     def constraint_residual(self, state: BaumgarteState):
         """(max |f(s)|, max |Φ_s ṡ|): the drift the stabilisation leaves."""
-        mod = get_model(self.model)
-        s, ds = np.atleast_2d(state.s), np.atleast_2d(state.ds)
-        f = np.abs(mod.constraints(self.desc, s)).max()
-        v = np.abs(np.einsum("nij,nj->ni", mod.constraint_jacobian(self.desc, s), ds)).max()
-        return float(f), float(v)
+        f, v = self.residuals(*self.observe(state))
+        return float(f.max()), float(v.max())
 
     def energy(self, state: BaumgarteState):
         """T + π of the nominal model at the (possibly drifted) state."""
@@ -248,35 +276,10 @@ def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P
              progress: Callable[[float], None] | None = None) -> SimulationResult:
     """The ZOH closed loop of ``sim.closed_loop.simulate`` on the literal plant (one robot).
 
-    Same protocol, same rows (the state at t and the torque held from t to
-    the next tick), same ``SimulationResult``; ``plant`` defaults to the exact
-    model-1 DAE.  ``result.weights`` is None unless the controller has "W".
+    The same loop (it drives any plant of the interface), the same rows (the
+    state at t and the torque held from t to the next tick), the same
+    ``SimulationResult``; ``plant`` defaults to the exact model-1 DAE.
+    ``result.weights`` is None unless the controller logs "W".
     """
-    plant = BaumgartePlant(desc) if plant is None else plant
-    dt, n, t, qd, dqd, ddqd, Pd, P0 = run_setup(desc, path, duration, rate_hz, P0)
-    state = plant.initial_state(P0)
-    controller.reset()
-    Q, DQ, X, TAU, RF, RV, W = [], [], [], [], [], [], []
-    wall0 = time.perf_counter()
-    for k in range(n):
-        state = replace(state, t=float(t[k]))    # the clock of record, not a float sum
-        tau = controller.update(t[k], JointTarget(qd[k], dqd[k], ddqd[k]),
-                                JointMeasurement(state.q, state.dq))
-        tau = plant.saturate(np.asarray(tau, dtype=float))
-        Q.append(state.q.copy())
-        DQ.append(state.dq.copy())
-        X.append(plant.platform(state))
-        f, v = plant.constraint_residual(state)
-        RF.append(f)
-        RV.append(v)
-        TAU.append(tau)
-        if "W" in controller._state:
-            W.append(np.array(controller._state["W"]).reshape(3, 3))
-        if k + 1 < n:
-            state = plant.step(state, tau, dt)
-        if progress is not None and (k % 100 == 0 or k + 1 == n):
-            progress((k + 1) / n)
-    wall = time.perf_counter() - wall0
-    return SimulationResult(t, np.asarray(Q), np.asarray(DQ), qd, dqd, np.asarray(X), Pd, np.asarray(TAU),
-                            np.asarray(RF), np.asarray(RV), np.asarray(W) if W else None, wall,
-                            controller.name, controller.design_model)
+    return closed_loop.simulate(desc, controller, path, duration, rate_hz, P0,
+                                BaumgartePlant(desc) if plant is None else plant, progress)

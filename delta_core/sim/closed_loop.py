@@ -18,7 +18,7 @@ import numpy as np
 from ..control import JointMeasurement, JointTarget
 from ..errors import InputError
 from ..kinematics import inverse_kinematics
-from .plant import Plant, PlantState
+from .plant import Plant
 
 
 @dataclass(frozen=True)
@@ -77,8 +77,9 @@ def desired_joints(desc, path, t):
 
 
 def default_start(desc):
-    """SPEC §4.3 start points P(0) of the two built robots; elsewhere the path start."""
-    return {"3rus": (0.31, -0.01, -0.695), "3pus": (-0.04, -0.01, -0.495)}.get(desc.name)
+    """The start point P(0) of the robot's scenario (SPEC §4.3 for the built robots), else None (the path start)."""
+    from ..robot import scenario_of
+    return scenario_of(desc).start
 
 
 def run_setup(desc, path, duration, rate_hz, P0):
@@ -99,45 +100,47 @@ def run_setup(desc, path, duration, rate_hz, P0):
 
 
 def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P0=None,
-             plant: Plant | None = None, progress: Callable[[float], None] | None = None) -> SimulationResult:
+             plant=None, progress: Callable[[float], None] | None = None) -> SimulationResult:
     """Run ``controller`` on ``plant`` (default: exact model 1) along ``path``.
 
     The desired joint trajectory is computed up front (the whole path is
     refused if any sample is unreachable or near-singular, before anything
-    moves).  ``P0``: the plant's start point, at rest (default: SPEC §4.3).
+    moves).  ``P0``: the plant's start point, at rest (default: the robot's
+    scenario, SPEC §4.3).  ``plant`` is any object with the plant interface
+    (``Plant``, ``sim.baumgarte.BaumgartePlant``; see ``sim.plant``): one loop
+    drives both.
     """
     plant = Plant(desc) if plant is None else plant
     dt, n, t, qd, dqd, ddqd, Pd, P0 = run_setup(desc, path, duration, rate_hz, P0)
-    st0 = plant.initial_state(P0)
-    K = np.size(np.asarray(plant.scale))
-    q = np.tile(st0.q, (K, 1))
-    state = PlantState(0.0, q, np.zeros_like(q))
+    K = plant.n_robots
+    state = plant.start(P0)
     controller.reset()
-    Q, DQ, TAU, W = [], [], [], []
+    states, TAU, W = [], [], []
     wall0 = time.perf_counter()
     for k in range(n):
         tk = t[k]
-        state = PlantState(tk, state.q, state.dq)
-        tau = controller.update(tk, JointTarget(qd[k], dqd[k], ddqd[k]), JointMeasurement(state.q, state.dq))
-        if tau.shape != state.q.shape:
-            tau = np.broadcast_to(tau, state.q.shape)
-        Q.append(state.q)        # Plant.step returns new arrays: no copies needed
-        DQ.append(state.dq)
-        TAU.append(tau if plant.torque_limit is None else plant._saturate(tau))
-        if "W" in controller._state:
-            W.append(np.broadcast_to(controller._state["W"], (K, 3, 3)).copy())
+        state = plant.at(state, tk)      # the clock of record, not a float sum
+        q, dq = plant.joints(state)
+        tau = controller.update(tk, JointTarget(qd[k], dqd[k], ddqd[k]), JointMeasurement(q, dq))
+        if tau.shape != q.shape:
+            tau = np.broadcast_to(tau, q.shape)
+        states.append(state)     # plants return new arrays from step: no copies needed
+        TAU.append(plant.saturate(tau))
+        logged = controller.logged()
+        if "W" in logged:
+            W.append(np.broadcast_to(logged["W"], (K, 3, 3)).copy())
         if k + 1 < n:
             state = plant.step(state, tau, dt)
         if progress is not None and (k % 100 == 0 or k + 1 == n):
             progress((k + 1) / n)
     wall = time.perf_counter() - wall0
     # dependent coordinates of every recorded state at once (batched closed form)
-    Qa, DQa = np.asarray(Q), np.asarray(DQ)                   # (T, K, 3)
-    S, DS = plant.observe(PlantState(0.0, Qa.reshape(-1, 3), DQa.reshape(-1, 3)), batched=True)
-    S, DS = S.reshape(n, K, -1), DS.reshape(n, K, -1)
-    rf, rv = plant.residuals(S.reshape(-1, S.shape[-1]), DS.reshape(-1, S.shape[-1]))
+    S, DS = plant.observe(plant.batch(states), batched=True)
+    rf, rv = plant.residuals(S, DS)
     RF, RV = rf.reshape(n, K).max(axis=1), rv.reshape(n, K).max(axis=1)
+    S, DS = S.reshape(n, K, -1), DS.reshape(n, K, -1)
     X = S[..., -3:]
+    Q, DQ = S[..., 0:3], DS[..., 0:3]
     sq = lambda a: np.asarray(a)[:, 0] if K == 1 else np.asarray(a)  # noqa: E731
     rep = lambda a: a if K == 1 else np.repeat(a[:, None, :], K, axis=1)  # noqa: E731
     return SimulationResult(t, sq(Q), sq(DQ), rep(qd), rep(dqd), sq(X), rep(Pd), sq(TAU),

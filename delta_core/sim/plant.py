@@ -11,6 +11,18 @@ A plant may be perturbed — M, C and g scaled by ``scale`` (1.2 in the thesis)
 — and disturbed by an additive generalized force d(t) in the model-1 layout
 (12 entries), and may saturate its actuators at ``torque_limit``.
 Everything is batched: q, q̇ of shape (K, 3) run K robots in lock-step.
+
+The plant interface that ``sim.closed_loop.simulate`` drives (this Plant and
+``sim.baumgarte.BaumgartePlant`` implement it): ``n_robots``, ``start(P0)``
+(all robots at rest at P0), ``joints(state)`` (what the controller measures),
+``saturate(τ)``, ``step(state, τ, dt)``, and for the record ``batch(states)``,
+``observe(state, batched=True)`` and ``residuals(s, ṡ)``.  The integrator is a
+strategy object (``sim.integrators``); the compiled-or-numpy choice is the
+plant's backend (``dynamics.backend``), made once in ``__post_init__``.
+
+Extension point for uncertain plants: ``friction(q̇) -> τ_f`` (K, 3) and
+``damping`` enter ``acceleration`` (the numpy route; the compiled route is
+skipped while either is set).
 """
 from __future__ import annotations
 
@@ -21,15 +33,21 @@ import math
 
 import numpy as np
 
-from ..dynamics import compiled, energies, get_model
+from ..dynamics import energies, get_model
+from ..dynamics.backend import backend
 from ..dynamics.reduced import mixed_state, mixed_terms
 from ..errors import InputError, SingularityError, check_finite
 from ..kinematics import check_pose, conditioning
+from .integrators import RK4, Adaptive
 
 
 def spec_disturbance(desc) -> Callable[[float], np.ndarray]:
-    """d(t) = [sin 20t, cos 20t, sin 20t, cos 20t, …] (12 entries; ×1/3 for the 3PUS) (§4.3)."""
-    amp = 1.0 / 3.0 if desc.family == "pus" else 1.0
+    """d(t) = a [sin 20t, cos 20t, sin 20t, cos 20t, …] (12 entries) (§4.3).
+
+    The amplitude a is the robot's scenario data (1 for the 3RUS, 1/3 for the 3PUS).
+    """
+    from ..robot import scenario_of
+    amp = scenario_of(desc).disturbance
     ms = amp * np.tile([1.0, 0.0], 6)
     mc = amp * np.tile([0.0, 1.0], 6)
 
@@ -64,7 +82,8 @@ class Plant:
 
     ``substeps``: RK4 steps per ``step`` call (the control period is apart
     from the integrator's step); ``method="adaptive"`` uses scipy's DOP853
-    with ``rtol``/``atol`` instead.
+    with ``rtol``/``atol`` instead.  ``friction``: an optional joint friction
+    effort τ_f(q̇) (K, 3), subtracted like ``damping``·q̇.
     """
 
     desc: object
@@ -78,7 +97,10 @@ class Plant:
     atol: float = 1e-12
     damping: float = 0.0
     use_compiled: bool = True   # the numba kernel; False forces the numpy reference route
+    friction: Callable[[np.ndarray], np.ndarray] | None = None
     _n: int = field(init=False, repr=False, default=12)
+    integrator: object = field(init=False, repr=False, default=None)
+    backend: object = field(init=False, repr=False, default=None, compare=False)
 
     def __post_init__(self):
         get_model(self.model)
@@ -91,6 +113,11 @@ class Plant:
         if self.method not in ("rk4", "adaptive"):
             raise InputError("method", f"must be 'rk4' or 'adaptive', got {self.method!r}")
         object.__setattr__(self, "torque_limit", torque_limits(self.torque_limit))
+        integ = RK4(self.substeps) if self.method == "rk4" else Adaptive(self.rtol, self.atol)
+        object.__setattr__(self, "integrator", integ)
+        # the compiled kernel knows neither damping nor friction: those plants take the numpy route
+        numpy_only = bool(self.damping) or self.friction is not None
+        object.__setattr__(self, "backend", backend(self.desc, self.model, self.use_compiled and not numpy_only))
 
     @classmethod
     def perturbed(cls, desc, scale: float = 1.2, **kw) -> "Plant":
@@ -109,11 +136,40 @@ class Plant:
 
         return cls(desc, scale=(1.0, scale), disturbance=both, **kw)
 
-    # -- state helpers -------------------------------------------------------
+    # -- the plant interface driven by sim.closed_loop.simulate ---------------
+    @property
+    def n_robots(self) -> int:
+        """Robots in lock-step: one per ``scale`` entry."""
+        return int(np.size(np.asarray(self.scale)))
+
     def initial_state(self, P0, t0: float = 0.0) -> PlantState:
         """At rest at platform point P0 (refused if unreachable or near-singular)."""
         q = check_pose(self.desc, np.asarray(P0, dtype=float))
         return PlantState(float(t0), np.array(q, dtype=float), np.zeros_like(q))
+
+    def start(self, P0) -> PlantState:
+        """Every robot at rest at P0, state rows (K, 3)."""
+        q = np.tile(self.initial_state(P0).q, (self.n_robots, 1))
+        return PlantState(0.0, q, np.zeros_like(q))
+
+    def joints(self, state: PlantState):
+        """(q, q̇) the controller measures: the state itself."""
+        return state.q, state.dq
+
+    def at(self, state: PlantState, t: float) -> PlantState:
+        """The same state on the clock of record t."""
+        return PlantState(t, state.q, state.dq)
+
+    def batch(self, states) -> PlantState:
+        """Recorded states (T of (K, 3)) as one batch of T·K states (for ``observe(batched=True)``)."""
+        return PlantState(0.0, np.asarray([s.q for s in states]).reshape(-1, 3),
+                          np.asarray([s.dq for s in states]).reshape(-1, 3))
+
+    def saturate(self, tau):
+        """τ clipped to ``torque_limit`` (unchanged without one)."""
+        if self.torque_limit is None:
+            return tau
+        return np.clip(tau, -self.torque_limit, self.torque_limit)
 
     def coordinates(self, state: PlantState):
         """(s, ṡ) of the plant's model at the state (model layout)."""
@@ -124,19 +180,15 @@ class Plant:
     def observe(self, state: PlantState, batched: bool = False):
         """(s, ṡ) in the model layout, (K, n) each.
 
-        One state: the compiled kernel; ``batched=True`` (many states, e.g. a
-        whole recorded run): the vectorised closed form.
+        One state: the backend (the compiled kernel when there is one);
+        ``batched=True`` (many states, e.g. a whole recorded run): the
+        vectorised closed form.
         """
         q, dq = np.atleast_2d(state.q), np.atleast_2d(state.dq)
-        if batched or not (compiled.HAVE_NUMBA and self.use_compiled):
+        if batched:
             st = mixed_state(self.desc, self.model, q, dq)
             return st.s, st.ds
-        K = q.shape[0]
-        S, dS = np.empty((K, self._n)), np.empty((K, self._n))
-        for k in range(K):
-            out = compiled.mixed_matrices_single(self.desc, self.model, q[k], dq[k])
-            S[k], dS[k] = out[4], out[5]
-        return S, dS
+        return self.backend.coordinates(q, dq)
 
     def residuals(self, s, ds):
         """Per-sample drift (max |f(s)|, max |Φ_s ṡ|) of states (N, n), batched."""
@@ -151,11 +203,9 @@ class Plant:
 
     def constraint_residual(self, state: PlantState):
         """(max |f(s)|, max |Φ_s ṡ|): the drift of the position and velocity constraints."""
-        mod = get_model(self.model)
-        st = mixed_state(self.desc, self.model, np.atleast_2d(state.q), np.atleast_2d(state.dq))
-        f = np.abs(mod.constraints(self.desc, st.s)).max()
-        v = np.abs(np.einsum("nij,nj->ni", mod.constraint_jacobian(self.desc, st.s), st.ds)).max()
-        return float(f), float(v)
+        s, ds = self.coordinates(PlantState(state.t, np.atleast_2d(state.q), np.atleast_2d(state.dq)))
+        f, v = self.residuals(s, ds)
+        return float(f.max()), float(v.max())
 
     def energy(self, state: PlantState) -> np.ndarray:
         """Mechanical energy T + π of the nominal model (no scale), (K,) or scalar."""
@@ -166,7 +216,7 @@ class Plant:
 
     # -- dynamics -------------------------------------------------------------
     def acceleration(self, t: float, q, dq, tau) -> np.ndarray:
-        """q̈ = M̄⁻¹ (τ − scale·h − d̄ − damping·q̇), batched (K, 3)."""
+        """q̈ = M̄⁻¹ (τ − scale·h − d̄ − damping·q̇ − τ_f(q̇)), batched (K, 3)."""
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
             raise SingularityError(f"the plant state became non-finite at t = {t:.6g} s "
                                    "(it passed through a singular configuration)")
@@ -179,14 +229,11 @@ class Plant:
             M, h, _ = mixed_terms(self.desc, self.model, q, dq, st)
         scale = np.asarray(self.scale, dtype=float).reshape(-1, 1)   # one per robot, or shared
         rhs = tau - scale * h - self.damping * dq
+        if self.friction is not None:
+            rhs = rhs - np.asarray(self.friction(dq), dtype=float)
         if self.disturbance is not None:
-            rhs = rhs - np.einsum("nki,nk->ni", st.R, self._disturbance_rows(t, st.s.shape[0]))
+            rhs = rhs - np.einsum("nki,nk->ni", st.R, self.disturbance_rows(t, st.s.shape[0]))
         return np.linalg.solve(scale[..., None] * M, rhs[..., None])[..., 0]
-
-    def _saturate(self, tau):
-        if self.torque_limit is None:
-            return tau
-        return np.clip(tau, -self.torque_limit, self.torque_limit)
 
     def step(self, state: PlantState, tau, dt: float) -> PlantState:
         """Advance by dt with τ held constant (zero-order hold)."""
@@ -197,47 +244,17 @@ class Plant:
         if tau.shape != q.shape:
             tau = np.broadcast_to(tau, q.shape)
         if self.torque_limit is not None:
-            tau = self._saturate(tau)
+            tau = self.saturate(tau)
         if not math.isfinite(tau.sum()):   # one reduction; the detailed check names the sample
             check_finite("torque", tau)
         if not (dt > 0 and np.isfinite(dt)):
             raise InputError("dt", f"must be a positive time step, got {dt!r}")
-        t = state.t
-        if self.method == "rk4" and compiled.HAVE_NUMBA and self.use_compiled and not self.damping:
-            q, dq, t = self._rk4_compiled(t, q, dq, tau, dt)
-        elif self.method == "rk4":
-            q, dq, t = self._rk4_numpy(t, q, dq, tau, dt)
-        else:
-            from scipy.integrate import solve_ivp
-            K = q.shape[0]
-
-            evals = [0]
-
-            def rhs(tt, y):
-                yy = y.reshape(2, K, 3)
-                # refuse the approach to a singularity at once: the adaptive step would
-                # otherwise shrink without end
-                self._check_states(tt, yy[0], yy[1])
-                evals[0] += 1
-                if evals[0] > 200_000:
-                    raise SingularityError(f"adaptive integration stalled at t = {tt:.6g} s "
-                                           "(more than 200000 evaluations in one step)")
-                return np.concatenate((yy[1], self.acceleration(tt, yy[0], yy[1], tau))).ravel()
-
-            try:
-                sol = solve_ivp(rhs, (t, t + dt), np.concatenate((q, dq)).ravel(), method="DOP853",
-                                rtol=self.rtol, atol=self.atol)
-            except np.linalg.LinAlgError:
-                raise SingularityError(f"the plant reached a singular configuration near t = {t:.6g} s") from None
-            if not sol.success:
-                raise SingularityError(f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}")
-            y = sol.y[:, -1].reshape(2, K, 3)
-            q, dq, t = y[0], y[1], t + dt
+        q, dq, t = self.integrator.advance(self, state.t, q, dq, tau, dt)
         if not math.isfinite(q.sum() + dq.sum()):
             raise SingularityError(f"the plant state became non-finite at t = {t:.6g} s")
         return PlantState(t, q[0] if single else q, dq[0] if single else dq)
 
-    def _disturbance_rows(self, t, K):
+    def disturbance_rows(self, t, K):
         """d at time t in the model layout, one row per robot, (K, n)."""
         if self.disturbance is None:
             return np.zeros((K, self._n))
@@ -248,60 +265,33 @@ class Plant:
             d = d[..., np.r_[0:3, 9:12]]
         return np.broadcast_to(d, (K, self._n))
 
-    def _rk4_compiled(self, t, q, dq, tau, dt):
-        """RK4 in the compiled kernel, robot by robot (same scheme as the numpy route)."""
-        p = compiled.packed(self.desc)
-        K = q.shape[0]
-        scale = np.broadcast_to(np.asarray(self.scale, dtype=float), (K,))
-        h = dt / self.substeps
-        for _ in range(self.substeps):
-            if self.disturbance is None:
-                d3 = np.zeros((K, 3, self._n))
-            else:
-                d3 = np.stack([self._disturbance_rows(t + c * h, K) for c in (0.0, 0.5, 1.0)], axis=1)
-            for k in range(K):
-                q[k], dq[k], worst = compiled.rk4_step(p, self.model, q[k], dq[k], np.ascontiguousarray(tau[k]),
-                                                       float(scale[k]), np.ascontiguousarray(d3[k]), h)
-                if not worst <= self._max_cond:
-                    self._refuse(t + h, k, K, worst)
-            t = t + h
-            if not math.isfinite(q.sum() + dq.sum()):
-                raise SingularityError(f"the plant state became non-finite at t = {t:.6g} s "
-                                       "(it passed through a singular configuration)")
-        return q, dq, t
+    def disturbance_stages(self, t, h, K):
+        """d at the RK4 stage times t, t + h/2, t + h, (K, 3, n)."""
+        if self.disturbance is None:
+            return np.zeros((K, 3, self._n))
+        return np.stack([self.disturbance_rows(t + c * h, K) for c in (0.0, 0.5, 1.0)], axis=1)
 
     @property
-    def _max_cond(self) -> float:
+    def max_conditioning(self) -> float:
+        """The refusal threshold of a state's worst conditioning (the description's)."""
         return max(self.desc.max_cond_active, self.desc.max_cond_passive)
 
-    def _refuse(self, t, k, K, worst):
+    def refuse(self, t, k, K, worst):
+        """Raise the SingularityError of robot k of K at conditioning ``worst``."""
         who = f"the plant's robot {k}" if K > 1 else "the plant"
         raise SingularityError(f"{who} reached a singular or near-singular configuration "
-                               f"(conditioning {worst:.3g} > {self._max_cond:.3g}) at t = {t:.6g} s; "
+                               f"(conditioning {worst:.3g} > {self.max_conditioning:.3g}) at t = {t:.6g} s; "
                                "the model is not valid through it")
 
-    def _check_states(self, t, q, dq):
+    def check_states(self, t, q, dq):
         """Refuse near-singular states (numpy route and adaptive stages)."""
         with np.errstate(all="ignore"):
             P = mixed_state(self.desc, self.model, q, np.zeros_like(q)).P
             act, pas = conditioning(self.desc, q, P)
         worst = np.maximum(act.max(axis=-1), pas)
-        if not np.all(worst <= self._max_cond):
-            k = int(np.argmax(~(worst <= self._max_cond)))
-            self._refuse(t, k, q.shape[0], float(worst[k]))
-
-    def _rk4_numpy(self, t, q, dq, tau, dt):
-        h = dt / self.substeps
-        for _ in range(self.substeps):
-            k1q, k1v = dq, self.acceleration(t, q, dq, tau)
-            k2q, k2v = dq + 0.5 * h * k1v, self.acceleration(t + 0.5 * h, q + 0.5 * h * k1q, dq + 0.5 * h * k1v, tau)
-            k3q, k3v = dq + 0.5 * h * k2v, self.acceleration(t + 0.5 * h, q + 0.5 * h * k2q, dq + 0.5 * h * k2v, tau)
-            k4q, k4v = dq + h * k3v, self.acceleration(t + h, q + h * k3q, dq + h * k3v, tau)
-            q = q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
-            dq = dq + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
-            t = t + h
-            self._check_states(t, q, dq)
-        return q, dq, t
+        if not np.all(worst <= self.max_conditioning):
+            k = int(np.argmax(~(worst <= self.max_conditioning)))
+            self.refuse(t, k, q.shape[0], float(worst[k]))
 
     def check_configuration(self, state: PlantState) -> None:
         """Raise SingularityError if the state is too near a singular configuration."""

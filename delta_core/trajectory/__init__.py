@@ -11,6 +11,7 @@ from .paths import (Circle, Dwell, Ellipse, Harmonic, Helix, Line, PointToPoint,
                     Sequence, default_duration, plane_basis)
 from .timing import LimitedMove, QuinticScaling, smoothstep5  # noqa: F401
 from .pick_and_place import PickAndPlace, STANDARD_HEIGHT_M, STANDARD_WIDTH_M  # noqa: F401
+from .factory import make_path  # noqa: F401
 from .reference import (reference, reference_period, fallback_circle,  # noqa: F401
                         largest_circle_radius)
 from .sampled import Trajectory, sample  # noqa: F401
@@ -22,5 +23,5 @@ __all__ = [
     "default_duration", "plane_basis", "LimitedMove", "QuinticScaling", "smoothstep5",
     "PickAndPlace", "STANDARD_HEIGHT_M", "STANDARD_WIDTH_M", "reference", "reference_period",
     "fallback_circle", "largest_circle_radius", "Trajectory", "sample", "read_csv", "write_csv",
-    "TrajectoryFileError", "COLUMNS", "spline_derivatives", "noise_estimate",
+    "TrajectoryFileError", "COLUMNS", "spline_derivatives", "noise_estimate", "make_path",
 ]

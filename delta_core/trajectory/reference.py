@@ -20,10 +20,13 @@ Staicu prints z_P = +0.3331 + 0.07 cos(πt/3) with his z axis along gravity;
 the preset mirrors z (z_ours = −z_Staicu, delta_core/robot.py), so the path is
 stored mirrored too.
 
-Presets are recognised by ``desc.name``, so a YAML file built on a preset
-(``preset: 3rus`` plus overrides) keeps that preset's scenario.  Any other
-robot gets a horizontal circle about ``desc.home`` of half the largest radius
-that ``check_pose`` accepts there (64 points checked), period 10 s by default.
+The paths are the robots' scenario data (``delta_core.presets``; a user's
+robot file may carry its own ``scenario: {path: ...}``), built by
+``trajectory.make_path``.  A YAML file built on a preset (``preset: 3rus`` plus
+overrides, same name) keeps that preset's scenario.  A robot without a
+scenario path gets a horizontal circle about ``desc.home`` of half the largest
+radius that ``check_pose`` accepts there (64 points checked), period 10 s by
+default.
 """
 from __future__ import annotations
 
@@ -32,33 +35,22 @@ import math
 import numpy as np
 
 from ..errors import InputError, KinematicsError
-from .paths import Circle, Harmonic
+from .factory import make_path
+from .paths import Circle
 from .timing import _positive
 
-PI = math.pi
 FALLBACK_PERIOD_S = 10.0
-
-
-def _preset_paths() -> dict:
-    """name -> (path at its default period, default period); built on demand (no module state)."""
-    return {
-        "3rus": (Circle((0.0, 0.0, -0.7), 0.3, 1.0), 1.0),
-        # (−ρ cos ωt, ρ sin ωt): counter-clockwise about −z from phase π
-        "3pus": (Circle((0.0, 0.0, -0.5), 0.05, 1.0, phase=PI, normal=(0.0, 0.0, -1.0)), 1.0),
-        "3rus-li-xu": (Harmonic((0.0, 0.0, -0.29),
-                                ((0, PI, 0.0, -0.1), (1, PI, 0.1, 0.0), (2, PI / 2, 0.05, 0.0)),
-                                period=4.0), 4.0),
-        "3rus-staicu": (Harmonic((0.0, 0.05, -0.3331),
-                                 ((0, PI / 3, 0.0, 0.03), (1, PI / 3, -0.05, 0.0), (2, PI / 3, -0.07, 0.0)),
-                                 period=6.0), 6.0),
-    }
 
 
 def reference_period(robot) -> float:
     """The default period of ``reference(robot)`` in s."""
-    desc = _describe(robot)
-    entry = _preset_paths().get(desc.name)
-    return entry[1] if entry else FALLBACK_PERIOD_S
+    sc = _scenario(_describe(robot))
+    return FALLBACK_PERIOD_S if sc.path is None else sc.period
+
+
+def _scenario(desc):
+    from ..robot import scenario_of
+    return scenario_of(desc)
 
 
 def _describe(robot):
@@ -71,18 +63,18 @@ def _describe(robot):
 
 
 def reference(robot, period: float | None = None):
-    """The reference path of a preset (name, YAML path or description); see the module docstring."""
+    """The reference path of a robot (name, YAML path or description); see the module docstring."""
     desc = _describe(robot)
-    entry = _preset_paths().get(desc.name)
-    if entry is None:
+    sc = _scenario(desc)
+    if sc.path is None:
         return fallback_circle(desc, FALLBACK_PERIOD_S if period is None else period)
-    path, T0 = entry
+    path = make_path(desc, sc.path)
     if period is None:
         return path
     T = _positive("period", period)
     if isinstance(path, Circle):
         return Circle(path.center, path.radius, T, path.phase, path.normal)
-    return path.time_scaled(T0 / T)
+    return path.time_scaled(sc.period / T)
 
 
 def largest_circle_radius(desc, center, samples: int = 64, tol_m: float = 1e-5) -> float:
@@ -90,7 +82,7 @@ def largest_circle_radius(desc, center, samples: int = 64, tol_m: float = 1e-5) 
     from ..kinematics import check_pose
 
     c = np.asarray(center, dtype=float)
-    phi = np.linspace(0.0, 2.0 * PI, samples, endpoint=False)
+    phi = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
     ring = np.stack((np.cos(phi), np.sin(phi), np.zeros_like(phi)), axis=1)
 
     def ok(rho):

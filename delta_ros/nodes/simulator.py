@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from delta_core import load_robot
-from delta_core.dynamics.reduced import mixed_state
+from delta_core.dynamics.backend import backend
 from delta_core.errors import DeltaError
 from delta_core.kinematics import family, leg_rotations
 from delta_core.sim import Plant, PlantState, default_start, spec_disturbance
@@ -59,20 +59,13 @@ FRAME = "base"
 
 def model1_coordinates(desc, q, dq):
     """(s, ṡ) in the model-1 layout [q | a | b | P] for one state (compiled kernel when present)."""
-    try:
-        from delta_core.dynamics.compiled import HAVE_NUMBA, mixed_matrices_single
-    except ImportError:            # an older core: the numpy route
-        HAVE_NUMBA = False
-    if HAVE_NUMBA:
-        out = mixed_matrices_single(desc, 1, q, dq)
-        return np.asarray(out[4]), np.asarray(out[5])
-    ms = mixed_state(desc, 1, np.atleast_2d(q), np.atleast_2d(dq))
-    return ms.s[0], ms.ds[0]
+    S, dS = backend(desc, 1).coordinates(np.atleast_2d(q), np.atleast_2d(dq))
+    return S[0], dS[0]
 
 
 def passive_joint_names(desc) -> tuple:
-    a = "psi" if desc.family == "rus" else "theta"
-    return tuple(f"{a}{i}" for i in (1, 2, 3)) + tuple(f"gamma{i}" for i in (1, 2, 3))
+    """Names of the rod angles (a_i, then b_i = γ_i) as the family calls them."""
+    return desc.kinematics.PASSIVE_NAMES
 
 
 @dataclass(frozen=True)

@@ -23,8 +23,8 @@ import numpy as np
 from delta_core import load_robot
 from delta_core.errors import DeltaError, InputError, KinematicsError
 from delta_core.kinematics import check_pose
-from delta_core.trajectory.paths import Circle, Helix, Line, PointToPoint, default_duration
-from delta_core.trajectory.reference import reference, reference_period
+from delta_core.trajectory.factory import make_path
+from delta_core.trajectory.paths import default_duration
 
 from rclpy.node import Node
 from geometry_msgs.msg import PointStamped
@@ -64,20 +64,15 @@ def _point(v, name, default):
 
 
 def build_path(desc, v):
+    """The path of the parameters, by the core's path factory (the CLI's too)."""
     kind = v["path"]
-    period = v["period_s"] or None
-    center = _point(v["center"], "center", desc.home)
-    if kind == "reference":
-        return reference(desc, period)
-    if kind == "circle":
-        return Circle(center, v["radius_m"], period or reference_period(desc), v["phase_rad"])
-    if kind == "helix":
-        return Helix(center, v["radius_m"], period or reference_period(desc), v["pitch_m"], v["phase_rad"])
-    start = _point(v["start"], "start", desc.home)
-    end = _point(v["end"], "end", None)
-    if kind == "line":
-        return Line(start, end, v["move_time_s"])
-    return PointToPoint(start, end, v["max_velocity_m_s"], v["max_acceleration_m_s2"])
+    spec = dict(kind=kind, period=v["period_s"] or None, center=_point(v["center"], "center", desc.home))
+    if kind in ("circle", "helix"):
+        spec.update(radius=v["radius_m"], phase=v["phase_rad"], pitch=v["pitch_m"])
+    elif kind in ("line", "point_to_point"):
+        spec.update(start=_point(v["start"], "start", desc.home), end=_point(v["end"], "end", None),
+                    duration=v["move_time_s"], v_max=v["max_velocity_m_s"], a_max=v["max_acceleration_m_s2"])
+    return make_path(desc, spec)
 
 
 def build_config(v) -> GeneratorConfig:
