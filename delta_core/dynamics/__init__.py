@@ -168,15 +168,12 @@ def energies(desc, model: int, s, ds):
 
 
 def inverse_dynamics_point(desc, P, dP, ddP, model: int = 1) -> np.ndarray:
-    """τ_a of ONE platform sample (3,), through the compiled kernel (≈ 20 µs).
+    """τ_a of ONE platform sample (3,): IK + (3.29) in one compiled call (a few µs).
 
     Same refusals as ``inverse_dynamics`` (unreachable, joint limits, other
-    assembly mode, near-singular); the numpy route where numba is missing.
+    assembly mode, near-singular, non-finite); the numpy route where numba is missing
+    (``dynamics.backend`` chooses).
     """
-    from ..errors import check_finite
     from .backend import backend
-    P, dP, ddP = (np.asarray(a, dtype=float).reshape(3) for a in (P, dP, ddP))
-    for name, a in (("point", P), ("velocity", dP), ("acceleration", ddP)):
-        check_finite(name, a)
-    get_model(model)
-    return backend(desc, int(model)).inverse_dynamics_point(P, dP, ddP)
+    from .compiled_id import _model
+    return backend(desc, _model(model)).inverse_dynamics_point(P, dP, ddP)

@@ -11,9 +11,9 @@ for, else a ``NumpyBackend`` (the batched reference routes of
 - ``coordinates(q, dq) -> (s, ṡ)`` in the model's layout (what a logger needs);
 - ``inverse_dynamics_point(P, dP, ddP) -> τ`` of one platform sample (3.29).
 
-The compiled one adds ``rk4_step`` (one RK4 step of one robot in one call) and
-``leg_ik_single``, the family's compiled closed-form leg IK.  Nothing else in
-the package reads ``HAVE_NUMBA``.
+The compiled one adds ``state_terms`` (the kernel at one state) and
+``rk4_step`` (one RK4 step of one robot in one call).  Nothing else in the
+package reads ``HAVE_NUMBA`` to choose a route.
 """
 from __future__ import annotations
 
@@ -21,10 +21,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..errors import SingularityError, UnreachableError
+from ..errors import SingularityError
 from ..jit import HAVE_NUMBA
-from ..kinematics import conditioning, family, forward_kinematics
-from . import compiled, get_model
+from ..kinematics import conditioning, forward_kinematics
+from . import compiled, compiled_id, get_model
 from .reduced import mixed_matrices, mixed_state
 
 
@@ -68,7 +68,7 @@ class CompiledBackend(NumpyBackend):
         super().__init__(desc, model)
         self.p = compiled.pack(desc)
         self._n = get_model(model).N_COORDS
-        self.leg_ik_single = family(desc).leg_ik_single
+        self._id_params = compiled_id._params(desc)
 
     def state_terms(self, q, dq):
         """The kernel's (M̄, C̄, ḡ, R, s, ṡ, ok, cond_active, cond_passive) at ONE state (3,)."""
@@ -106,34 +106,14 @@ class CompiledBackend(NumpyBackend):
         """One RK4 step of ONE robot: (q, q̇, worst conditioning) (see ``compiled.rk4_step``)."""
         return compiled.rk4_step(self.p, self.model, q, dq, tau, scale, d3, h)
 
-    def leg_joints(self, P):
-        """The closed-form active joints of one platform point and the worst reach margin."""
-        p = self.p
-        q = np.empty(3)
-        margin = 1.0
-        for i in range(3):
-            q[i], m = self.leg_ik_single(p[1], p[2], p[3], p[4], p[9 + i], P)
-            margin = min(margin, m)
-        return q, margin
-
     def inverse_dynamics_point(self, P, dP, ddP):
-        desc = self.desc
-        q, margin = self.leg_joints(P)
-        tau, _, _, ok, ca, cp = compiled.inverse_dynamics_single(self.p, self.model, q, P, dP, ddP)
-        lo, hi = desc.joint_limits
-        if margin < 0 or not ok:
-            raise UnreachableError("target is outside the workspace (the rod cannot reach)", None, P)
-        if np.any(q < lo) or np.any(q > hi):
-            leg = int(np.argmax((q < lo) | (q > hi)))
-            raise UnreachableError(f"joint {q[leg]:.6g} is outside the joint limits [{lo:.6g}, {hi:.6g}]",
-                                   None, P, leg)
-        s = compiled.kernel(self.p, 2, q, np.zeros(3))[4]
-        if np.abs(s[3:6] - P).max() > 1e-9:
-            raise UnreachableError("pose is in the other assembly mode (platform above the plane of the "
-                                   "rods' elbow ends); forward kinematics would not return it", None, P)
-        if not (ca <= desc.max_cond_active and cp <= desc.max_cond_passive):
-            raise SingularityError(f"near a singularity: conditioning {ca:.4g} active, {cp:.4g} passive",
-                                   None, P)
+        """IK + (3.29) of one platform sample in one compiled call (``compiled_id``), its refusals."""
+        P = compiled_id._vec("point", P, (3,))
+        dP = compiled_id._vec("velocity", dP, (3,))
+        ddP = compiled_id._vec("acceleration", ddP, (3,))
+        tau, code, leg, val = compiled_id.point(self._id_params, self.model, P, dP, ddP)
+        if code != compiled_id.OK:
+            compiled_id._raise(self.desc, code, leg, val, P, None)
         return tau
 
 

@@ -426,34 +426,44 @@ def rk4_step(p, model, q, dq, tau, scale, d3, h):
     return qn, dqn, worst
 
 
+@njit(cache=True)
+def leg_ik_curve(p, alpha, P):
+    """Closed-form joint of one leg from the family's curve data: (q, margin) at platform point P.
+
+    With d = D' − c0 (leg frame) the rod closes |d − (B(q) − c0)| = L2.  The
+    actuated point moves on a circle (c_lin = 0, c_cos ⟂ c_sin of equal
+    length: a rotary arm) or on a line (c_cos = c_sin = 0, |c_lin| = 1: a
+    slider); both have two roots and the families take the smaller one:
+    circle  d·c_cos cos q + d·c_sin sin q = K, K = (|d|² + |c_cos|² − L2²)/2,
+            q = atan2(d·c_sin, d·c_cos) − acos(K/ρ), margin 1 − |K/ρ|;
+    line    q = d·c_lin − sqrt((d·c_lin)² − |d|² + L2²), margin = disc/L2².
+    The same joints as the family modules' ``leg_ik`` (tests/core/test_families.py).
+    """
+    off = ELBOW_CURVE
+    r, L = p[2], p[4]
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    d0 = ca * P[0] + sa * P[1] + r - p[off]
+    d1 = -sa * P[0] + ca * P[1] - p[off + 1]
+    d2 = P[2] - p[off + 2]
+    dd = d0 * d0 + d1 * d1 + d2 * d2
+    l0, l1, l2 = p[off + 3], p[off + 4], p[off + 5]
+    if l0 == 0.0 and l1 == 0.0 and l2 == 0.0:     # a circle
+        A = d0 * p[off + 6] + d1 * p[off + 7] + d2 * p[off + 8]
+        Bs = d0 * p[off + 9] + d1 * p[off + 10] + d2 * p[off + 11]
+        rr = p[off + 6] ** 2 + p[off + 7] ** 2 + p[off + 8] ** 2
+        rho = math.hypot(A, Bs)
+        if rho == 0.0:
+            return 0.0, -1.0
+        ratio = 0.5 * (dd + rr - L * L) / rho
+        q = math.atan2(Bs, A) - math.acos(min(1.0, max(-1.0, ratio)))
+        q = (q + math.pi) % (2.0 * math.pi) - math.pi
+        return q, 1.0 - abs(ratio)
+    du = d0 * l0 + d1 * l1 + d2 * l2                   # a line
+    disc = du * du - dd + L * L
+    return du - math.sqrt(max(disc, 0.0)), disc / (L * L)
+
+
 def mixed_matrices_single(desc, model: int, q, dq):
     """(M̄, C̄, ḡ, R, s, ṡ, ok, cond_active, cond_passive) for one state (q, q̇ of shape (3,))."""
     return kernel(packed(desc), int(model), np.ascontiguousarray(q, dtype=float),
                   np.ascontiguousarray(dq, dtype=float))
-
-
-@njit(cache=True)
-def inverse_dynamics_single(p, model, q, P, dP, ddP):
-    """(τ, q̇, q̈, ok, cond_active, cond_passive) of one platform sample at joints q.
-
-    q comes from the family's closed-form leg IK (``leg_ik_single``); the rates
-    by (3.4)/(3.6) in the minimal form, then τ = M̄ q̈ + C̄ q̇ + ḡ (4.12) —
-    equal to (3.29) at an exact state.  ok is False where FK of q fails.
-    """
-    r = p[2]
-    dq = np.zeros(3)
-    ddq = np.zeros(3)
-    for i in range(3):
-        ca, sa = math.cos(p[9 + i]), math.sin(p[9 + i])
-        b0, b1, b2 = curve_point(p, ELBOW_CURVE, q[i])
-        Bb = np.array([ca * (b0[0] - r) - sa * b0[1], sa * (b0[0] - r) + ca * b0[1], b0[2]])
-        dBb = np.array([ca * b1[0] - sa * b1[1], sa * b1[0] + ca * b1[1], b1[2]])
-        ddBb = np.array([ca * b2[0] - sa * b2[1], sa * b2[0] + ca * b2[1], b2[2]])
-        w = P - Bb
-        den = _dot(w, dBb)
-        dq[i] = _dot(w, dP) / den
-        dw = dP - dBb * dq[i]
-        ddq[i] = (_dot(w, ddP) + _dot(dw, dw) - _dot(w, ddBb) * dq[i] * dq[i]) / den
-    Mb, Cb, gb, Rm, s, ds, ok, cact, cpas = kernel(p, model, q, dq)
-    tau = _mv(Mb, ddq) + _mv(Cb, dq) + gb
-    return tau, dq, ddq, ok, cact, cpas

@@ -5,11 +5,8 @@ The family-specific part of the kinematics, the only place that knows the
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from ..jit import njit
 from .vectors import vec3
 
 FAMILY = "pus"
@@ -65,17 +62,6 @@ def leg_ik(desc, e):
     h2 = l2 - e[..., 0] ** 2 - e[..., 1] ** 2
     margin = h2 / l2
     return -e[..., 2] - np.sqrt(np.maximum(h2, 0.0)), margin
-
-
-@njit(cache=True)
-def leg_ik_single(R, r, L1, L, alpha, P):
-    """``leg_ik`` of one leg for the compiled routes: (d, margin) at platform point P (base frame)."""
-    ca, sa = math.cos(alpha), math.sin(alpha)
-    ex = ca * P[0] + sa * P[1] + r - R
-    ey = -sa * P[0] + ca * P[1]
-    ez = P[2]
-    h2 = L * L - ex * ex - ey * ey
-    return -ez - math.sqrt(max(h2, 0.0)), h2 / (L * L)
 
 
 def actuator_body(desc, q):

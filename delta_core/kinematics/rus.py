@@ -11,11 +11,8 @@ runs every public name of this interface over every registered family.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from ..jit import njit
 from .vectors import vec3
 
 FAMILY = "rus"
@@ -90,23 +87,6 @@ def leg_ik(desc, e):
     q = -np.arctan2(ez, ex) - np.arccos(np.clip(ratio, -1.0, 1.0))
     q = (q + np.pi) % (2.0 * np.pi) - np.pi
     return q, margin
-
-
-@njit(cache=True)
-def leg_ik_single(R, r, L1, L, alpha, P):
-    """``leg_ik`` of one leg for the compiled routes: (θ, margin) at platform point P (base frame)."""
-    ca, sa = math.cos(alpha), math.sin(alpha)
-    ex = ca * P[0] + sa * P[1] + r - R          # e = D' − (R, 0, 0) in the leg frame
-    ey = -sa * P[0] + ca * P[1]
-    ez = P[2]
-    rho = math.hypot(ex, ez)
-    k = (ex * ex + ey * ey + ez * ez + L1 * L1 - L * L) / (2.0 * L1)
-    if rho == 0.0:
-        return 0.0, -1.0
-    ratio = k / rho
-    q = -math.atan2(ez, ex) - math.acos(min(1.0, max(-1.0, ratio)))
-    q = (q + math.pi) % (2.0 * math.pi) - math.pi
-    return q, 1.0 - abs(ratio)
 
 
 def actuator_body(desc, q):

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from delta_core import load_robot
+from delta_core.dynamics import compiled
 from delta_core.kinematics import FAMILIES, inverse_kinematics, leg_rotations, platform_ends
 from delta_core.robot import preset_names
 
@@ -23,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[2]
 NAMES = ("FAMILY", "TITLE", "JOINT_NAMES", "JOINT_SYMBOL", "JOINT_UNIT", "EFFORT_SYMBOL", "EFFORT_UNIT",
          "PASSIVE_NAMES", "ACTUATOR_KIND", "ACTUATOR_LABEL", "LENGTH_FIELDS", "BUILT_ROBOT")
 FUNCTIONS = ("actuator_length", "key_dimensions", "elbow", "curve", "actuator_curve", "leg_ik",
-             "leg_ik_single", "actuator_body", "actuator_segments")
+             "actuator_body", "actuator_segments")
 
 
 def _robots(fam):
@@ -101,11 +102,18 @@ def test_leg_ik_puts_the_rod_at_its_length_and_the_compiled_one_agrees(key):
         assert np.all(margin > 0)
         B = fam.elbow(desc, q)[0]
         np.testing.assert_allclose(np.linalg.norm(platform_ends(desc, P) - B, axis=-1), desc.L2, atol=1e-12)
+        p = compiled.pack(desc)          # the compiled kernels solve on the family's curve data
         for n in range(len(P)):
             for i in range(3):
-                qi, mi = fam.leg_ik_single(desc.R, desc.r, desc.L1, desc.L2, desc.alpha[i], P[n])
+                qi, mi = compiled.leg_ik_curve(p, desc.alpha[i], P[n])
                 assert qi == pytest.approx(q[n, i], abs=1e-13) and mi == pytest.approx(margin[n, i], abs=1e-13)
         np.testing.assert_allclose(inverse_kinematics(desc, P).q, q, atol=1e-13)
+        # beyond reach both say so, by the same margin
+        far = home + np.array([3.0 * (desc.R + desc.L1 + desc.L2), 0.0, 0.0])
+        _, m_far = fam.leg_ik(desc, platform_ends(desc, far[None]) - np.array([desc.R, 0.0, 0.0]))
+        assert np.any(m_far[0] < 0)
+        for i in range(3):
+            assert compiled.leg_ik_curve(p, desc.alpha[i], far)[1] == pytest.approx(m_far[0, i], abs=1e-12)
 
 
 @pytest.mark.parametrize("key", sorted(FAMILIES))
