@@ -65,6 +65,14 @@ class Controller:
         """A copy of the internal state (arrays), for logging and tests."""
         return {k: np.array(v) for k, v in self._state.items()}
 
+    def restore(self, t_prev: float | None, **state) -> None:
+        """Set the clock of the last update and internal state arrays (e.g. after a compiled run)."""
+        self._t_prev = t_prev
+        for k, v in state.items():
+            if k not in self._state:
+                raise InputError("state", f"{self.name} has no internal state {k!r} (has {sorted(self._state)})")
+            self._state[k] = np.asarray(v, dtype=float)
+
     def logged(self) -> dict:
         """What a logger records every tick (no copies: copy what you keep).
 

@@ -18,6 +18,7 @@ import numpy as np
 from ..control import JointMeasurement, JointTarget
 from ..errors import InputError
 from ..kinematics import inverse_kinematics
+from . import compiled_loop as _fast
 from .plant import Plant
 
 
@@ -100,7 +101,8 @@ def run_setup(desc, path, duration, rate_hz, P0):
 
 
 def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P0=None,
-             plant=None, progress: Callable[[float], None] | None = None) -> SimulationResult:
+             plant=None, progress: Callable[[float], None] | None = None,
+             compiled_loop: bool = True) -> SimulationResult:
     """Run ``controller`` on ``plant`` (default: exact model 1) along ``path``.
 
     The desired joint trajectory is computed up front (the whole path is
@@ -108,10 +110,15 @@ def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P
     moves).  ``P0``: the plant's start point, at rest (default: the robot's
     scenario, SPEC §4.3).  ``plant`` is any object with the plant interface
     (``Plant``, ``sim.baumgarte.BaumgartePlant``; see ``sim.plant``): one loop
-    drives both.
+    drives both.  ``compiled_loop``: run the ticks in compiled code where that
+    computes the same (``sim.compiled_loop.eligible``); False: the Python tick
+    loop below, the reference.
     """
     plant = Plant(desc) if plant is None else plant
     dt, n, t, qd, dqd, ddqd, Pd, P0 = run_setup(desc, path, duration, rate_hz, P0)
+    if compiled_loop and _fast.eligible(controller, plant):
+        q0 = plant.initial_state(P0).q
+        return _fast.simulate_ticks(desc, controller, plant, t, qd, dqd, ddqd, Pd, q0, progress)
     K = plant.n_robots
     state = plant.start(P0)
     controller.reset()
