@@ -26,6 +26,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import InputError, SingularityError, UnreachableError
+from . import compiled
 from .compiled import (ACTUATOR_CURVE, ELBOW_CURVE, HAVE_NUMBA, N_PACKED, _conditioning, curve_point,  # noqa: F401
                        leg_ik_curve, njit, pack)
 
@@ -307,6 +308,57 @@ def batch(p, model, P, dP, ddP, tau):
         if code != OK:
             return n, code, leg, val
     return -1, OK, -1, 0.0
+
+
+@njit(cache=True)
+def joint_batch(p, model, Q, dQ, ddQ, tau, tau_g):
+    """τ = M̄ q̈ + C̄ q̇ + ḡ (4.12) and ḡ at joint states (N, 3), by the compiled kernel.
+
+    Returns the first row the route does not vouch for — FK fails, the pose is near-singular,
+    or the closed-form IK of the platform point does not give the joints back (other branch,
+    joint limits) — where the caller takes the numpy route (and its refusal); −1 when all pass.
+    """
+    work = np.empty((N_WORK, 3, 3))
+    Rz = _leg_rotations(p)
+    qik = np.empty(3)
+    for n in range(Q.shape[0]):
+        Mb, Cb, gb, _, s, _, ok, ca, cp = compiled.kernel(p, model, Q[n], dQ[n])
+        if not ok:
+            return n
+        P = s[s.shape[0] - 3:]
+        code, _, _ = _legs(p, P, qik, work)
+        if code != OK:
+            return n
+        for i in range(3):
+            if not abs(qik[i] - Q[n, i]) <= 1e-9:
+                return n
+        code, _, _ = _checks(p, P, work, Rz)
+        if code != OK:
+            return n
+        for i in range(3):
+            tau[n, i] = (Mb[i, 0] * ddQ[n, 0] + Mb[i, 1] * ddQ[n, 1] + Mb[i, 2] * ddQ[n, 2]
+                         + Cb[i, 0] * dQ[n, 0] + Cb[i, 1] * dQ[n, 1] + Cb[i, 2] * dQ[n, 2] + gb[i])
+            tau_g[n, i] = gb[i]
+    return -1
+
+
+def joint_torques_and_gravity(desc, q, dq, ddq, model: int = 1):
+    """(τ, τ_g) (N, 3) of joint states by one compiled call, or None where the numpy route must decide.
+
+    τ is the inverse dynamics of the joint motion, τ_g = ḡ(q) the torque that holds the pose;
+    equal to ``inverse_dynamics`` of the platform motion to rounding (tests/hardware/
+    test_feasibility_compiled.py).  None: a row is near-singular or off the IK's branch.
+    """
+    if not HAVE_NUMBA:
+        return None
+    Q, dQ, ddQ = (np.ascontiguousarray(np.atleast_2d(a), dtype=float) for a in (q, dq, ddq))
+    if not (Q.shape == dQ.shape == ddQ.shape and Q.ndim == 2 and Q.shape[1] == 3) or not (
+            np.isfinite(Q).all() and np.isfinite(dQ).all() and np.isfinite(ddQ).all()):
+        return None
+    tau, tau_g = np.empty(Q.shape), np.empty(Q.shape)
+    if joint_batch(_params(desc), _model(model), Q, dQ, ddQ, tau, tau_g) >= 0:
+        return None
+    return tau, tau_g
 
 
 _NAMES = ("point", "velocity", "acceleration")
