@@ -24,7 +24,7 @@ from delta_core import load_robot
 from delta_core.errors import DeltaError, InputError, KinematicsError
 from delta_core.kinematics import check_pose
 from delta_core.trajectory.factory import make_path
-from delta_core.trajectory.paths import default_duration
+from delta_core.trajectory.paths import PointToPoint, default_duration
 
 from rclpy.node import Node
 from geometry_msgs.msg import PointStamped
