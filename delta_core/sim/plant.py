@@ -99,7 +99,7 @@ class Plant:
     atol: float = 1e-12
     damping: float = 0.0
     use_compiled: bool = True   # the numba kernel; False forces the numpy reference route
-    friction: Callable[[np.ndarray], np.ndarray] | None = None
+    friction: Callable[[np.ndarray], np.ndarray] | None = None   # τ_f(q̇) (K, 3): joint friction (numpy route)
     _n: int = field(init=False, repr=False, default=12)
     integrator: object = field(init=False, repr=False, default=None)
     backend: object = field(init=False, repr=False, default=None, compare=False)
