@@ -142,9 +142,9 @@ PROFILE_BLOCKS = (
     ("controller.update", "base.py:update"),
     ("  design-model terms (model_terms)", "base.py:model_terms"),
     ("plant.step", "plant.py:step"),
-    ("  compiled RK4 (numba)", "plant.py:_rk4_compiled"),
-    ("  numpy RK4", "plant.py:_rk4_numpy"),
-    ("  disturbance rows", "plant.py:_disturbance_rows"),
+    ("  compiled RK4 (numba)", "integrators.py:_compiled"),
+    ("  numpy RK4", "integrators.py:_numpy"),
+    ("  disturbance rows", "plant.py:disturbance_rows"),
     ("recording: plant.observe (s, ṡ per tick)", "plant.py:observe"),
     ("recording: plant.residuals (drift, batched at the end)", "plant.py:residuals"),
 )

@@ -4,7 +4,8 @@ The same algorithm as the numpy reference route ``inverse_dynamics`` (SPEC §3,
 §4), written for one sample in scalar loops so that a single platform sample
 costs a few µs instead of the ~50 µs of numpy call overhead:
 
-* closed-form leg IK (``kinematics.rus/pus.leg_ik``), the refusals of
+* closed-form leg IK (``compiled.leg_ik_curve``: the joints of
+  ``kinematics.rus/pus.leg_ik`` from the family's curve data), the refusals of
   ``kinematics._check`` in the same order (reach, joint limits, assembly
   mode, active then passive conditioning; the conditioning measure is
   ``compiled._conditioning``, the same as ``kinematics.conditioning``);
@@ -26,12 +27,16 @@ import numpy as np
 
 from ..errors import InputError, SingularityError, UnreachableError
 from . import compiled
-from .compiled import HAVE_NUMBA, _conditioning, njit, pack
+from .compiled import (ACTUATOR_CURVE, ELBOW_CURVE, HAVE_NUMBA, N_PACKED, _conditioning, curve_point,  # noqa: F401
+                       leg_ik_curve, njit, pack)
 
 OK, REACH, LIMITS, ASSEMBLY, ACTIVE, PASSIVE, NONFINITE = range(7)
 # scratch rows of the (N_WORK, 3, 3) work array (leg, xyz)
 _B, _DB, _DDB, _C, _W, _DBB, _DDBB = range(7)
 N_WORK = 7
+
+
+LIMITS_AT = N_PACKED          # p[LIMITS_AT:+4] = joint limits low, high, max_cond_active, max_cond_passive
 
 
 @lru_cache(maxsize=32)
@@ -55,40 +60,23 @@ def _d3(a, b):
 @njit(cache=True)
 def _legs(p, P, q, work):
     """Leg IK and the per-leg vectors (base frame) into ``work``; (code, leg, value)."""
-    rus = p[0] > 0.5
-    R, r, L1, L = p[1], p[2], p[3], p[4]
-    lo, hi = p[p.shape[0] - 4], p[p.shape[0] - 3]     # _params: the limits follow the packed description
+    r = p[2]
+    lo, hi = p[LIMITS_AT], p[LIMITS_AT + 1]
     wleg = -1
     for i in range(3):
         ca, sa = math.cos(p[9 + i]), math.sin(p[9 + i])
-        ex = ca * P[0] + sa * P[1] + r - R          # e = D' − (R, 0, 0), leg frame
-        ey = -sa * P[0] + ca * P[1]
-        ez = P[2]
-        if rus:
-            rho = math.hypot(ex, ez)
-            k = (ex * ex + ey * ey + ez * ez + L1 * L1 - L * L) / (2.0 * L1)
-            ratio = k / rho if rho > 0 else np.inf
-            margin = 1.0 - abs(ratio)
-            qi = -math.atan2(ez, ex) - math.acos(min(1.0, max(-1.0, ratio)))
-            qi = (qi + math.pi) % (2.0 * math.pi) - math.pi
-            c, s = math.cos(qi), math.sin(qi)
-            B0, B2, dB0, dB2, ddB0, ddB2 = R + L1 * c, -L1 * s, -L1 * s, -L1 * c, -L1 * c, L1 * s
-        else:
-            h2 = L * L - ex * ex - ey * ey
-            margin = h2 / (L * L)
-            qi = -ez - math.sqrt(max(h2, 0.0))
-            B0, B2, dB0, dB2, ddB0, ddB2 = R, -qi, 0.0, -1.0, 0.0, 0.0
+        qi, margin = leg_ik_curve(p, p[9 + i], P)       # the family enters as curve data only
         if margin < 0 and wleg < 0:
             wleg = i
         q[i] = qi
-        work[_B, i, 0], work[_B, i, 1], work[_B, i, 2] = B0, 0.0, B2
-        work[_DB, i, 0], work[_DB, i, 1], work[_DB, i, 2] = dB0, 0.0, dB2
-        work[_DDB, i, 0], work[_DDB, i, 1], work[_DDB, i, 2] = ddB0, 0.0, ddB2
-        _rot(ca, sa, B0 - r, 0.0, B2, work[_C, i])
+        B, dB, ddB = curve_point(p, ELBOW_CURVE, qi)
+        for k in range(3):
+            work[_B, i, k], work[_DB, i, k], work[_DDB, i, k] = B[k], dB[k], ddB[k]
+        _rot(ca, sa, B[0] - r, B[1], B[2], work[_C, i])
         for k in range(3):
             work[_W, i, k] = P[k] - work[_C, i, k]
-        _rot(ca, sa, dB0, 0.0, dB2, work[_DBB, i])
-        _rot(ca, sa, ddB0, 0.0, ddB2, work[_DDBB, i])
+        _rot(ca, sa, dB[0], dB[1], dB[2], work[_DBB, i])
+        _rot(ca, sa, ddB[0], ddB[1], ddB[2], work[_DDBB, i])
     if wleg >= 0:
         return REACH, wleg, 0.0
     for i in range(3):
@@ -108,15 +96,14 @@ def _checks(p, P, work, Rz):
     if up * ((P[0] - C[0, 0]) * n0 + (P[1] - C[0, 1]) * n1 + (P[2] - C[0, 2]) * n2) >= 0:
         return ASSEMBLY, -1, 0.0
     ca_max, cp = _conditioning(P, C, work[_DBB], Rz, p[4])
-    max_ca, max_cp = p[p.shape[0] - 2], p[p.shape[0] - 1]
-    if not (ca_max <= max_ca):
+    if not (ca_max <= p[LIMITS_AT + 2]):
         W, dBb = work[_W], work[_DBB]
         for i in range(3):
             den = abs(_d3(W[i], dBb[i]))
             act = math.sqrt(_d3(W[i], W[i])) * math.sqrt(_d3(dBb[i], dBb[i])) / den if den > 0 else np.inf
-            if not (act <= max_ca):
+            if not (act <= p[LIMITS_AT + 2]):
                 return ACTIVE, i, act
-    if not (cp <= max_cp):
+    if not (cp <= p[LIMITS_AT + 3]):
         return PASSIVE, -1, cp
     return OK, -1, 0.0
 
@@ -135,18 +122,18 @@ def _rates(P, dP, ddP, work, dq, ddq):
 
 
 @njit(cache=True)
-def _actuator_force(p, work, i, dq, ddq):
-    """Generalized force of actuator i on its own joint (as newton_euler._actuator)."""
-    rus = p[0] > 0.5
+def _actuator_force(p, q, i, dq, ddq):
+    """Generalized force of actuator i on its own joint (as newton_euler._actuator).
+
+    The actuator's centre of mass and its spin inertia come from the packed
+    family data (``compiled.pack``): no family branch here.
+    """
     m1, g = p[5], p[8]
-    f = 0.5 if rus else 1.0                       # arm centre at mid-length / the slider itself
-    dB, ddB = work[_DB, i], work[_DDB, i]
-    acc0 = f * (dB[0] * ddq[i] + ddB[0] * dq[i] * dq[i])
-    acc2 = f * (dB[2] * ddq[i] + ddB[2] * dq[i] * dq[i]) + g
-    Q = m1 * (f * dB[0] * acc0 + f * dB[2] * acc2)  # |Rz c'|·(...) = c'·(...): z is shared
-    if rus:
-        Q += p[16] * ddq[i]                        # I1[1, 1]: spin about the arm's joint axis ŷ
-    return Q
+    _, dc, ddc = curve_point(p, ACTUATOR_CURVE, q[i])
+    Q = 0.0
+    for k in range(3):     # c'·(c' q̈ + c'' q̇² + g ẑ): a rotation about z keeps dot products and z
+        Q += dc[k] * (dc[k] * ddq[i] + ddc[k] * dq[i] * dq[i] + (g if k == 2 else 0.0))
+    return m1 * Q + p[0] * ddq[i]                  # p[0]: spin inertia eᵀ I1 e about the joint axis
 
 
 @njit(cache=True)
@@ -163,7 +150,7 @@ def _cramer(U, r, out):
 
 
 @njit(cache=True)
-def _tau_model1(p, P, dP, ddP, work, dq, ddq, tau):
+def _tau_model1(p, P, dP, ddP, work, q, dq, ddq, tau):
     """(3.29) of model 1 by legs (newton_euler.model1_tau), rod angles as kinematics.passive_angles."""
     r, L, m2, mp, g = p[2], p[4], p[6], p[7], p[8]
     h = 0.5 * L
@@ -212,7 +199,7 @@ def _tau_model1(p, P, dP, ddP, work, dq, ddq, tau):
                          + h * (ua[k] * dda + ub[k] * ddb + uaa[k] * da * da
                                 + 2.0 * uab[k] * da * db + ubb[k] * db * db))
         F[2] += m2 * g
-        Qq[i] = dB[0] * F[0] + dB[1] * F[1] + dB[2] * F[2] + _actuator_force(p, work, i, dq, ddq)
+        Qq[i] = dB[0] * F[0] + dB[1] * F[1] + dB[2] * F[2] + _actuator_force(p, q, i, dq, ddq)
         qa = h * (ua[0] * F[0] + ua[1] * F[1] + ua[2] * F[2])
         qb = h * (ub[0] * F[0] + ub[1] * F[1] + ub[2] * F[2])
         # rod rotation in its body frame: ω = (ȧ sb, ȧ cb, ḃ)
@@ -249,7 +236,7 @@ def _tau_model1(p, P, dP, ddP, work, dq, ddq, tau):
 
 
 @njit(cache=True)
-def _tau_model2(p, ddP, work, dq, ddq, tau):
+def _tau_model2(p, ddP, work, q, dq, ddq, tau):
     """(3.29) of model 2 by legs (newton_euler.model2_tau)."""
     m2, mp, g = p[6], p[7], p[8]
     hm = 0.5 * m2
@@ -260,7 +247,7 @@ def _tau_model2(p, ddP, work, dq, ddq, tau):
         acc = 0.0
         for k in range(3):
             acc += dBb[i, k] * (dBb[i, k] * ddq[i] + ddBb[i, k] * q2 + (g if k == 2 else 0.0))
-        Qq[i] = hm * acc + _actuator_force(p, work, i, dq, ddq)
+        Qq[i] = hm * acc + _actuator_force(p, q, i, dq, ddq)
     mP = mp + 1.5 * m2
     QP = np.empty(3)
     for k in range(3):
@@ -295,9 +282,9 @@ def _one(p, model, Rz, P, dP, ddP, work, q, dq, ddq, tau):
         return code, leg, val
     _rates(P, dP, ddP, work, dq, ddq)
     if model == 1:
-        _tau_model1(p, P, dP, ddP, work, dq, ddq, tau)
+        _tau_model1(p, P, dP, ddP, work, q, dq, ddq, tau)
     else:
-        _tau_model2(p, ddP, work, dq, ddq, tau)
+        _tau_model2(p, ddP, work, q, dq, ddq, tau)
     return OK, -1, 0.0
 
 
