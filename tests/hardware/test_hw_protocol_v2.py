@@ -152,11 +152,13 @@ def test_a_move_runs_through_the_32_bit_clock_wrap_cycle_exact(emulator_factory,
     cfg = config_for("3rus", **ROBUST)
     q0 = circle.q[0]
     x0 = [math.floor(v + 0.5) for v in cfg.to_steps(q0)]
-    emu = emulator_factory(initial_positions=x0, initial_clock=P.CLOCK_MOD - 3 * CLOCK_HZ)
+    emu = emulator_factory(initial_positions=x0, initial_clock=P.CLOCK_MOD - 4 * CLOCK_HZ)
     b = board_factory(emu.port, cfg, robot=robot, **ROBUST_BOARD)
-    traj = JointTrajectory.min_jerk(q0, q0 + np.array([0.1, -0.08, 0.06]), 1.5)
-    b.plan(traj, start_positions=x0)                               # warm the planner: stream() starts on time
-    while emu.now_tick() < P.CLOCK_MOD - int(1.2 * CLOCK_HZ):      # stream() then takes ~0.5-0.8 s
+    traj = JointTrajectory.min_jerk(q0, q0 + np.array([0.1, -0.08, 0.06]), 2.5)
+    b.plan(traj, start_positions=x0)                               # warm the planner
+    # stream() starts 0.35 s + its planning time (0.1-1 s on a busy machine) later: t0 lands
+    # 0.3-1.5 s before the wrap, and the 2.5 s move steps through it on every axis
+    while emu.now_tick() < P.CLOCK_MOD - int(1.8 * CLOCK_HZ):
         time.sleep(0.01)
     job = b.stream(traj)
     rep = job.wait(10.0)
