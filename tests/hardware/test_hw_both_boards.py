@@ -15,6 +15,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,7 @@ from hardware.axis import BoardConfig
 from hardware.errors import BoardError, BoardFaultError, HardwareError
 from hardware.framing import FrameDecoder, encode_frame
 from hardware.joint_trajectory import JointTrajectory
+from hardware.planner import TimeScaledWarning
 from hardware.protocol import ErrorCode, Flag
 
 from boards import wait_board_tick
@@ -80,10 +82,18 @@ def test_fast_3rus_circle_after_the_approach_move_is_exact_on_the_pins(dut_facto
     approach = JointTrajectory.min_jerk(cfg.to_joint(home), circle.q[0], 1.0)
     jobs = [b.stream(approach)]
     jobs[0].wait(10.0)
-    jobs.append(b.stream(circle))
-    rep = jobs[1].wait(10.0)
+    # the fast circle peaks at 34.8 kHz per axis: a board whose identity says less (the firmware)
+    # gets it slowed down by the host (--time-scale), exactly as far as its limits say
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TimeScaledWarning)
+        jobs.append(b.stream(circle, time_scale=True))
+    rep = jobs[1].wait(20.0)
     assert rep.steps_executed == rep.steps_commanded and min(rep.steps_commanded) > 20_000
-    assert max(rep.peak_step_rate_hz) > 30_000                     # the fast circle: 34.8 kHz per axis
+    ident = b.identity
+    if ident.max_rate_axis >= 35_000 and ident.max_rate_total >= 105_000:
+        assert rep.time_scale == 1.0 and max(rep.peak_step_rate_hz) > 30_000
+    else:
+        assert rep.time_scale > 1.0 and max(rep.peak_step_rate_hz) <= ident.max_rate_axis * 1.01
     st = b.status()
     assert st.positions_steps == tuple(steps_of(cfg, circle.q[-1])) and st.fault == "NONE"
     dut.stop()
@@ -105,8 +115,10 @@ def test_corrupted_bytes_one_in_a_thousand_change_nothing_of_the_motion(dut_fact
     # a short path: the first 0.4 s of the circle (thousands of steps, tens of frames a second)
     n = 401
     part = JointTrajectory(circle.t[:n], circle.q[:n], circle.dq[:n], circle.ddq[:n])
-    job = b.stream(part)
-    rep = job.wait(10.0)
+    with warnings.catch_warnings():                           # slowed where the board's limits say so
+        warnings.simplefilter("ignore", TimeScaledWarning)
+        job = b.stream(part, time_scale=True)
+    rep = job.wait(20.0)
     assert rep.steps_executed == rep.steps_commanded
     dut.stop()
     assert dut.link_faults_injected() >= 1, "no byte was corrupted: the test did not test anything"
@@ -201,7 +213,9 @@ def test_estop_stops_pulsing_at_once_and_latches(dut_factory, how):
     x0 = steps_of(cfg, circle.q[0])
     dut = dut_factory(positions=x0)
     b = dut.host(cfg, robot=robot, **ROBUST_BOARD)
-    job = b.stream(circle)
+    with warnings.catch_warnings():                           # slowed where the board's limits say so
+        warnings.simplefilter("ignore", TimeScaledWarning)
+        job = b.stream(circle, time_scale=True)
     wait_board_tick(b, job.t0_tick + int(0.25 * dut.clock_hz))
     f = dut.clock_hz
     if how == "message":
