@@ -84,14 +84,12 @@ def load(args):
 
 
 def effort_unit(desc) -> str:
-    return "N" if desc.family == "pus" else "N·m"
+    return desc.effort_unit
 
 
 def coordinate_names(desc) -> list[str]:
-    """Names of the 12 model-1 coordinates in SPEC order."""
-    if desc.family == "pus":
-        return ["d1", "d2", "d3", "theta1", "theta2", "theta3", "gamma1", "gamma2", "gamma3", "x", "y", "z"]
-    return ["theta1", "theta2", "theta3", "psi1", "psi2", "psi3", "gamma1", "gamma2", "gamma3", "x", "y", "z"]
+    """Names of the 12 model-1 coordinates in SPEC order (the family module's names)."""
+    return [*desc.joint_names, *desc.kinematics.PASSIVE_NAMES, "x", "y", "z"]
 
 
 def fmt_point(p) -> str:

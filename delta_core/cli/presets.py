@@ -5,9 +5,7 @@ import json
 
 
 def key_dimensions(desc) -> str:
-    if desc.family == "pus":
-        return f"l={desc.L2:g} R={desc.R:g} r={desc.r:g} m"
-    return f"L1={desc.L1:g} L2={desc.L2:g} R={desc.R:g} r={desc.r:g} m"
+    return desc.kinematics.key_dimensions(desc)
 
 
 def register(sub) -> None:
