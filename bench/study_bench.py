@@ -111,4 +111,5 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+    main(sys.argv[1:])
