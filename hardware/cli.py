@@ -1,6 +1,7 @@
 """``delta-hw``: the PC <-> Main board link from the command line.
 
     delta-hw emulate [--robot NAME] [--byte-error-rate P] [--drop-rate P] --json
+    delta-hw emulate --firmware [ELF] [--robot NAME] [--byte-error-rate P] [--drop-rate P] --json
     delta-hw info    --port DEV [--json]
     delta-hw status  --port DEV [--robot NAME] [--json]
     delta-hw home    --port DEV --robot NAME [--joints Q1 Q2 Q3] [--json]
@@ -24,7 +25,7 @@ import numpy as np
 from delta_core.errors import DeltaError
 
 MIN_BAUD, MAX_BAUD = 300, 4_000_000     # what a USB serial adapter can be asked for
-MAX_MOVE_S = 3600.0                     # one rest-to-rest move; longer ones are a typo
+MAX_MOVE_S = 3600.0                     # one move or run; longer ones are a typo (and unbounded work)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -70,6 +71,23 @@ def _move_time(s):
     return v
 
 
+def _latency_ms(s):
+    v = _finite(s)
+    if not 0.0 <= v <= 10_000.0:
+        raise argparse.ArgumentTypeError(f"{v:g} ms is outside 0..10000 ms")
+    return v
+
+
+def _seed(s):
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{s}' is not a whole number") from None
+    if not 0 <= v < 2 ** 63:
+        raise argparse.ArgumentTypeError(f"{v} is outside 0..2^63-1")
+    return v
+
+
 def _finite(s):
     try:
         v = float(s)
@@ -88,12 +106,15 @@ def build_parser():
     e.add_argument("--robot", default=None, help="preset or YAML: start at its home pose, torque model")
     e.add_argument("--byte-error-rate", type=_prob, default=0.0, help="probability a byte is corrupted")
     e.add_argument("--drop-rate", type=_prob, default=0.0, help="probability a byte is dropped")
-    e.add_argument("--latency-ms", type=float, default=0.0, help="extra latency of the replies")
+    e.add_argument("--latency-ms", type=_latency_ms, default=0.0, help="extra latency of the replies (0..10000)")
     e.add_argument("--drop-steps-over-torque", action="store_true",
                    help="motors skip pulses where the demanded torque exceeds the budget (needs --robot)")
-    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--seed", type=_seed, default=0)
     e.add_argument("--verbose", action="store_true", help="report faults on stderr")
     e.add_argument("--json", action="store_true")
+    e.add_argument("--firmware", nargs="?", const="", default=None, metavar="ELF",
+                   help="run the ATmega2560 firmware in simavr instead of the Python emulator "
+                        "(default ELF: hardware/firmware/build/firmware.elf, built when missing)")
 
     def port(sp):
         sp.add_argument("--port", required=True, help="serial device or the emulator's /dev/pts/N")
@@ -176,7 +197,66 @@ def _status_dict(b, st) -> dict:
                 watchdog_ms=st.watchdog_ms)
 
 
+def _home_steps(robot):
+    from delta_core.kinematics import inverse_kinematics
+    from hardware.axis import BoardConfig
+    q = inverse_kinematics(robot, np.asarray(robot.home, float)).q
+    return np.floor(BoardConfig.from_description(robot).to_steps(q) + 0.5).astype(int).tolist()
+
+
+def _emulate_firmware(args):
+    """The firmware in simavr on a pty; with --robot its axes start at the robot's home pose."""
+    from hardware import firmware_sim as fs
+    if args.drop_steps_over_torque or args.latency_ms:
+        raise DeltaError("--drop-steps-over-torque and --latency-ms are Python-emulator options "
+                         "(the firmware board has no motor model)")
+    robot = _robot(args.robot) if args.robot is not None else None
+    if fs.missing_tools():
+        raise fs.FirmwareSimError(fs.toolchain_message())
+    from pathlib import Path
+    elf = None
+    if args.firmware:
+        elf = Path(args.firmware)
+        if not elf.is_file():
+            raise fs.FirmwareSimError(f"firmware ELF '{elf}' does not exist")
+    sim = fs.FirmwareSim(elf, error_rate=args.byte_error_rate, drop_rate=args.drop_rate, seed=args.seed)
+    port = sim.start()
+    try:
+        if robot is not None:       # as the Python emulator: the axes start at the home pose
+            _declare_positions(port, _home_steps(robot))
+        _out(args, {"port": port, "firmware": str(sim.elf)},
+             f"firmware board ({sim.elf}) on {port} (Ctrl-C to stop)")
+
+        def _term(signum, frame):
+            raise KeyboardInterrupt
+        signal.signal(signal.SIGTERM, _term)
+        try:
+            code = fs.wait_forever(sim)
+        except KeyboardInterrupt:
+            code = 0
+        if code not in (0, None):
+            raise fs.FirmwareSimError(f"the firmware simulation exited with status {code}: "
+                                      f"{' '.join(sim.stderr.split())[-300:]}")
+    finally:
+        sim.cleanup()
+    return 0
+
+
+def _declare_positions(port, steps):
+    """set_position on each axis of a freshly booted (unconfigured) board, then let go of the port."""
+    from hardware.axis import BoardConfig
+    from hardware.board import Board
+    b = Board(port, BoardConfig())
+    b.open()
+    try:
+        b.home(steps=steps)
+    finally:
+        b.close()
+
+
 def cmd_emulate(args):
+    if args.firmware is not None:
+        return _emulate_firmware(args)
     from hardware.emulator import Emulator, run_forever
     robot = initial = None
     if args.robot is not None:
@@ -296,6 +376,10 @@ def cmd_move(args):
 def cmd_run(args):
     from hardware.joint_trajectory import JointTrajectory
     traj = JointTrajectory.from_csv(args.trajectory)
+    span = float(traj.t[-1] - traj.t[0])
+    if not span <= MAX_MOVE_S:      # bounded planning work and memory, refused before the port opens
+        raise DeltaError(f"{args.trajectory}: lasts {span:.6g} s, longer than the limit of {MAX_MOVE_S:g} s "
+                         "for one run (split it)")
     return _motion(args, lambda b: traj)
 
 

@@ -1,8 +1,6 @@
 """``delta-core trajectory``: sample a platform path into a CSV file."""
 from __future__ import annotations
 
-import numpy as np
-
 from ..errors import KinematicsError
 from .common import (PROGRESS_MIN_SAMPLES, UsageError, check_work, finite, load, note, positive,
                      robot_arg, with_time)
@@ -60,28 +58,20 @@ def make_path(desc, args):
     for opt in ("center", "radius", "pitch", "p_from", "p_to", "vmax", "amax", "period"):
         if getattr(args, opt) is not None and opt not in PATH_OPTIONS[kind]:
             raise UsageError(f"{_FLAG.get(opt, '--' + opt)} does not apply to --path {kind}")
-    home = np.asarray(desc.home, dtype=float)
-    center = np.asarray(args.center, dtype=float) if args.center is not None else home
-    if kind == "reference":
-        path = tr.reference(desc, period=args.period)
-    elif kind == "circle":
-        path = tr.Circle(center, _require(args, "radius", kind), _require(args, "period", kind))
-    elif kind == "helix":
-        path = tr.Helix(center, _require(args, "radius", kind), _require(args, "period", kind),
-                        _require(args, "pitch", kind))
-    elif kind == "line":
-        p0 = np.asarray(args.p_from, dtype=float) if args.p_from is not None else home
-        path = tr.Line(p0, np.asarray(_require(args, "p_to", kind), dtype=float),
-                       _require(args, "duration", kind))
-    elif kind == "p2p":
-        p0 = np.asarray(args.p_from, dtype=float) if args.p_from is not None else home
-        path = tr.PointToPoint(p0, np.asarray(_require(args, "p_to", kind), dtype=float),
-                               _require(args, "vmax", kind), _require(args, "amax", kind))
+    spec = dict(kind=kind, center=args.center, start=args.p_from, period=args.period)
+    if kind in ("circle", "helix"):
+        spec.update(radius=_require(args, "radius", kind), period=_require(args, "period", kind))
+        if kind == "helix":
+            spec["pitch"] = _require(args, "pitch", kind)
+    elif kind in ("line", "p2p"):
+        spec["end"] = _require(args, "p_to", kind)
+        if kind == "line":
+            spec["duration"] = _require(args, "duration", kind)
+        else:
+            spec.update(v_max=_require(args, "vmax", kind), a_max=_require(args, "amax", kind))
     elif kind == "pick-and-place":
-        limits = {k: v for k, v in (("v_max", args.vmax), ("a_max", args.amax)) if v is not None}
-        path = tr.PickAndPlace.for_robot(desc, **limits)
-    else:  # argparse's choices make this unreachable
-        raise UsageError(f"unknown path {kind!r}")
+        spec.update(v_max=args.vmax, a_max=args.amax)
+    path = tr.make_path(desc, spec)     # the one factory (the ROS trajectory generator uses it too)
     return path, tr.default_duration(path)
 
 

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control import load_gains
+from ..robot import scenario_of
 from ..errors import InputError
 from .batch_kernel import run as _run
 
@@ -47,7 +48,9 @@ FRICTION_SPEED = 1e-3   # rad/s (m/s): v_c of the smooth Coulomb term tanh(q̇ /
 def pack_description(desc) -> np.ndarray:
     """Description → the kernel's flat parameters (the layout ``batch_kernel`` reads; its own, so that a
     change of ``dynamics.compiled``'s layout cannot silently break it)."""
-    return np.concatenate(([1.0 if desc.family == "rus" else 0.0, desc.R, desc.r, desc.L1, desc.L2,
+    # batch_kernel's own flag: 1 for a rotary arm (its elbow and actuator formulas), from the family module
+    rotary = 1.0 if desc.kinematics.ACTUATOR_KIND == "rotary" else 0.0
+    return np.concatenate(([rotary, desc.R, desc.r, desc.L1, desc.L2,
                             desc.m1, desc.m2, desc.mp, desc.g], desc.alpha,
                            np.asarray(desc.I1, dtype=float).ravel(), np.asarray(desc.I2, dtype=float).ravel()))
 
@@ -132,7 +135,7 @@ def run_batch(desc, cases, path, duration: float, rate_hz: float = 1000.0, t_fro
     ctrl = np.array([CONTROLLER_CODES[c.controller] for c in cases], dtype=np.int64)
     G = np.stack([pack_gains(c.controller, load_gains(c.controller, desc, c.design_model, c.gains)) for c in cases])
     dm = np.array([int(c.design_model) for c in cases], dtype=np.int64)
-    fam = 1.0 / 3.0 if desc.family == "pus" else 1.0
+    fam = scenario_of(desc).disturbance        # the robot's d(t) amplitude (1 for the 3RUS, 1/3 for the 3PUS)
     par = np.array([[c.scale, c.disturbance * fam, c.torque_limit, 1.0 if c.delay else 0.0] for c in cases])
     fric = np.array([np.r_[np.broadcast_to(c.viscous, 3), np.broadcast_to(c.coulomb, 3)] for c in cases], dtype=float)
     noise = np.stack([noise_stream(c, n) for c in cases])
