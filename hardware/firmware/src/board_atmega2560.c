@@ -53,7 +53,7 @@ uint32_t board_clock(void)
 {
     uint8_t s = SREG;
     cli();
-    uint16_t lo = TCNT1;
+    uint16_t lo = TCNT5;
     uint32_t base = tick_base;
     SREG = s;
     return base + (uint16_t)(lo - (uint16_t)base);
@@ -203,6 +203,7 @@ ISR(INT4_vect)
 
 #define COM_TOGGLE(N) _BV(COM##N##A0)
 #define RMASK (RING - 1)
+#define LOW_WATER (RING / 2 - 16)   /* below the refill threshold of stepper_poll */
 
 /* The step interrupt of axis K on timer N.  In RT_STEP mode it runs right
  * after the rising edge the compare unit made on the tick in OCRnA + 1: it
@@ -211,7 +212,16 @@ ISR(INT4_vect)
  * An entry that is already too close is moved later and counted as late
  * (never lost: a missed 16-bit compare would cost a whole timer period). */
 /* program compare tick `tk` (the edge at TCNT = tk + 1) at least `lead`
- * ticks ahead; a compare the write may have missed is moved later */
+ * ticks ahead (the write follows the read within a few cycles) */
+#define PROGRAM_FAST(N, tk, lead)                                               \
+    do {                                                                        \
+        uint16_t now_ = TCNT##N;                                                \
+        if ((int16_t)((tk) - now_) < (int16_t)(lead))                           \
+            (tk) = now_ + (lead);                                               \
+        OCR##N##A = (tk);                                                       \
+    } while (0)
+
+/* the same for a rising edge, with a check that the write did not miss it */
 #define PROGRAM(N, tk, lead, on_late)                                           \
     do {                                                                        \
         uint16_t now_ = TCNT##N;                                                \
@@ -253,22 +263,25 @@ ISR(TIMER##N##_COMPA_vect)                                                      
     }                                                                           \
     /* the falling edge */                                                      \
     uint16_t fall = OCR##N##A + STEP_PULSE_TICKS;                               \
-    PROGRAM(N, fall, 4, (void)0);                                               \
+    PROGRAM_FAST(N, fall, 2);                                                   \
+    a->executed++;                                                              \
     if (t0 == a->head)                                                          \
         goto stop_after_fall;                                                   \
     tk = a->tick[t0];                                                           \
     c = a->ctl[t0];                                                             \
     a->tail = (t0 + 1) & RMASK;                                                 \
+    if (((a->head - t0) & RMASK) == LOW_WATER)                                  \
+        wake = 1;               /* the main loop refills now, not at its next tick */ \
     while (!(TIFR##N & _BV(OCF##N##A)))                                         \
         if ((int16_t)(TCNT##N - fall) > 1)                                      \
-            PROGRAM(N, fall, 3, (void)0);   /* never spin a timer period */     \
+            PROGRAM_FAST(N, fall, 3);       /* never spin a timer period */     \
     TIFR##N = _BV(OCF##N##A);                                                   \
     if (c) {                                                                    \
         if (c & CTL_WAIT) {                                                     \
             TCCR##N##A = 0;                                                     \
             a->mode = RT_WAIT;                                                  \
             tk--;                                                               \
-            PROGRAM(N, tk, 4, (void)0);                                         \
+            PROGRAM_FAST(N, tk, 4);                                             \
             return;                                                             \
         }                                                                       \
         if (c & CTL_DIRLVL) PORTA |= _BV(K); else PORTA &= ~_BV(K);             \
@@ -282,7 +295,7 @@ ISR(TIMER##N##_COMPA_vect)                                                      
 stop_after_fall:                                                                \
     while (!(TIFR##N & _BV(OCF##N##A)))                                         \
         if ((int16_t)(TCNT##N - fall) > 1)                                      \
-            PROGRAM(N, fall, 3, (void)0);                                       \
+            PROGRAM_FAST(N, fall, 3);                                           \
 stop:                                                                           \
     TIFR##N = _BV(OCF##N##A);                                                   \
     TCCR##N##A = 0;                                                             \
@@ -355,8 +368,6 @@ uint8_t board_step_cancel(uint8_t axis)
         CANCEL(3);
     else
         CANCEL(4);
-    /* the programmed compare never happens: un-pop it */
-    a->tail = a->head = (a->tail - 1) & RMASK;
     a->mode = RT_IDLE;
     a->event |= EV_EMPTY;
     return 0;

@@ -16,10 +16,10 @@
 #endif
 
 /* DIR set-up time before the next STEP edge (5 us default, same reasoning).
- * DIR changes right after the falling edge of the previous pulse, so every
- * reversal whose step spacing is at least STEP_PULSE + DIR_SETUP + the
- * interrupt latency meets it; a segment that would reverse faster is refused
- * with STEP_RATE. */
+ * DIR changes right after the falling edge of the previous pulse; a reversal
+ * whose first step would come sooner than this after the DIR change is
+ * moved later (counted as late) rather than risk a lost step.  At the rates
+ * the board accepts (max_rate_axis) a reversal always has the time. */
 #ifndef DIR_SETUP_TICKS
 #define DIR_SETUP_TICKS 10
 #endif
@@ -39,13 +39,15 @@
 #define REPLY_CACHE 6
 #endif
 
-/* Step rates the board sustains (identity), measured in simavr with margin
- * (docs/firmware.md, "Measured figures"). */
+/* Step rates the board sustains (identity), measured in simavr with
+ * hardware/firmware/sim/measure.py and stated with ~15 % margin: one axis
+ * ran exactly at 24 000 steps/s, three together at 16 000 each (48 000);
+ * see docs/firmware.md, "Measured figures". */
 #ifndef MAX_RATE_AXIS
-#define MAX_RATE_AXIS 40000UL
+#define MAX_RATE_AXIS 20000UL
 #endif
 #ifndef MAX_RATE_TOTAL
-#define MAX_RATE_TOTAL 100000UL
+#define MAX_RATE_TOTAL 40000UL
 #endif
 
 /* A segment that starts an idle axis must have its first step at least this

@@ -45,8 +45,8 @@ struct feed {
     uint32_t last_cp;             /* tick of the last compare point pushed */
     uint32_t spacing;             /* ticks between the last two steps pushed */
     uint32_t pushed;              /* steps pushed */
-    uint32_t exec;                /* steps executed */
-    uint8_t seen;                 /* ring entries before this one are counted in exec */
+    uint32_t exec;                /* steps executed (unwrapped from the interrupt's 16-bit count) */
+    uint16_t exec16;
     int32_t pos;                  /* position after the folded runs */
     uint32_t done;
     struct run rec[NREC];
@@ -88,32 +88,22 @@ static int32_t signed_count(uint8_t flags, uint32_t n)
     return (flags & SEG_NEG) ? -(int32_t)n : (int32_t)n;
 }
 
-/* steps among ring entries [from, to) */
-static uint8_t steps_between(const struct axis_rt *a, uint8_t from, uint8_t to)
-{
-    uint8_t n = 0;
-    for (; from != to; from = (from + 1) & RMASK)
-        n += !(a->ctl[from] & CTL_WAIT);
-    return n;
-}
-
 /* steps popped by the interrupt, including the pending compare (interrupts disabled) */
 static uint32_t popped_locked(const struct feed *f, const struct axis_rt *a)
 {
-    return f->exec + steps_between(a, f->seen, a->tail);
+    uint32_t e = f->exec + (uint16_t)(a->executed - f->exec16);
+    return e + (a->mode == RT_STEP);
 }
 
-/* count the steps the interrupt made (every popped entry but the pending
- * compare of a running axis) and fold them into position and done */
+/* fold the steps the interrupt made into position and done */
 static void account(uint8_t k)
 {
     struct feed *f = &feed[k];
-    struct axis_rt *a = &stepper_rt[k];
     irqstate_t s = board_irq_save();
-    uint8_t end = a->mode == RT_IDLE ? a->tail : (a->tail - 1) & RMASK;
+    uint16_t e16 = stepper_rt[k].executed;
     board_irq_restore(s);
-    f->exec += steps_between(a, f->seen, end);
-    f->seen = end;
+    f->exec += (uint16_t)(e16 - f->exec16);
+    f->exec16 = e16;
     while (nrec(f)) {
         struct run *r = &f->rec[f->rt];
         if (f->exec - r->start < r->count)
@@ -242,7 +232,6 @@ static void fill_axis(uint8_t k)
     struct axis_rt *a = &stepper_rt[k];
     if (!f->running)
         return;
-    account(k);                 /* entries are counted before they are reused */
     uint8_t h = a->head;
     uint8_t space = (a->tail - h - 1) & RMASK;
     while (space) {
@@ -344,6 +333,16 @@ static void fill_axis(uint8_t k)
     }
     BARRIER();
     a->head = h;
+}
+
+/* refill the rings that are below half full (cheap when none is) */
+void stepper_fill_low(void)
+{
+    for (uint8_t k = 0; k < NAXES; k++) {
+        struct axis_rt *a = &stepper_rt[k];
+        if (((a->tail - a->head - 1) & RMASK) >= RING / 2)
+            fill_axis(k);
+    }
 }
 
 void stepper_fill(void)
@@ -558,6 +557,8 @@ static void decelerate_axis(uint8_t k)
         board_step_cancel(k);
     drop_pending(f, a);
     uint32_t upto = popped_locked(f, a);    /* with the programmed step, if any */
+    if (mode == RT_WAIT)
+        upto = f->exec + (uint16_t)(a->executed - f->exec16);
     board_irq_restore(st);
     truncate_runs(f, upto);
     if (mode != RT_STEP) {      /* stopped, or the next step is far away: stop now */
@@ -604,9 +605,9 @@ void stepper_halt(void)
         struct feed *f = &feed[k];
         struct axis_rt *a = &stepper_rt[k];
         irqstate_t st = board_irq_save();
-        board_step_cancel(k);   /* a pulse already rising stays popped: it is counted */
+        uint8_t pending = board_step_cancel(k);  /* 1: a pulse rose, its interrupt counts it */
         drop_pending(f, a);
-        uint32_t upto = popped_locked(f, a);
+        uint32_t upto = f->exec + (uint16_t)(a->executed - f->exec16) + pending;
         board_irq_restore(st);
         truncate_runs(f, upto);
         f->final_pushed = 1;
@@ -630,6 +631,7 @@ uint8_t stepper_stopping_active(void)
 
 void stepper_poll(void)
 {
+
     for (uint8_t k = 0; k < NAXES; k++) {
         struct feed *f = &feed[k];
         struct axis_rt *a = &stepper_rt[k];
@@ -640,7 +642,6 @@ void stepper_poll(void)
         account(k);
         if (ev & EV_EMPTY) {
             f->running = 0;
-            account(k);
             uint8_t starved = f->have || f->qh != f->qt || a->head != a->tail;
             if (starved || (!f->final_pushed && !axis_cfg[k].stopping)) {
                 st = board_irq_save();
@@ -654,6 +655,8 @@ void stepper_poll(void)
                 axis_cfg[k].stopping = 0;
             }
         }
-        fill_axis(k);
+        /* refill when the ring is below half (fewer, longer fills) */
+        if (((a->tail - a->head - 1) & RMASK) >= RING / 2)
+            fill_axis(k);
     }
 }

@@ -40,7 +40,8 @@ void stepper_arm(uint32_t clock);       /* move_start */
 void stepper_decelerate(void);          /* stop, and every fault but ESTOP */
 void stepper_halt(void);                /* ESTOP: pulses stop at once */
 void stepper_poll(void);                /* accounting, ring refill, events -> faults */
-void stepper_fill(void);                /* keep the step rings full (cheap; call often) */
+void stepper_fill(void);                /* keep the step rings full */
+void stepper_fill_low(void);            /* the same for rings below half (cheap; call often) */
 uint8_t stepper_any_stopping(void);
 uint8_t stepper_stopping_active(void);
 uint32_t stepper_late(void);            /* edges not placed on their tick (diagnostic) */

@@ -26,14 +26,14 @@ enum { RT_IDLE = 0, RT_STEP = 1, RT_WAIT = 2 };
 #define EV_EMPTY 1               /* the ring ran empty: the axis stopped */
 
 /* The interrupt pops entry `tail` right after the compare of entry tail-1
- * happened, so while the axis runs the last popped entry is the pending
- * compare; the main loop counts executed steps from the popped entries.
- * Emptying the ring (head = tail) stops the axis after its pending compare. */
+ * happened, and counts each rising edge in `executed`.  Emptying the ring
+ * (head = tail) stops the axis after its pending compare. */
 struct axis_rt {
     volatile uint8_t tail;       /* consumer (interrupt) */
     volatile uint8_t head;       /* producer (main loop) */
     volatile uint8_t mode;       /* compare unit: idle / next compare is a step / is a wait */
     volatile uint8_t event;
+    volatile uint16_t executed;  /* rising edges made (wraps; the main loop unwraps) */
     volatile uint16_t late;      /* rising edges that could not be placed on their tick */
     uint16_t tick[RING];
     uint8_t ctl[RING];
