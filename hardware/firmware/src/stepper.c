@@ -550,15 +550,28 @@ static void decelerate_axis(uint8_t k)
             }
         }
     }
+    /* keep the compare already programmed and a few ring entries after it,
+     * so that the interrupt still has steps while the ramp is queued behind
+     * them (an emptied ring would stop the axis: an underrun) */
     irqstate_t st = board_irq_save();
     uint8_t mode = a->mode;
+    uint8_t keep = 0;
     uint16_t tk = a->tick[(a->tail - 1) & RMASK];
+    if (mode == RT_STEP) {
+        uint8_t avail = (a->head - a->tail) & RMASK;
+        for (uint8_t i = a->tail; keep < avail && keep < 24; i = (i + 1) & RMASK) {
+            if (a->ctl[i] & CTL_WAIT)
+                break;
+            tk = a->tick[i];
+            keep++;
+        }
+    }
     if (mode == RT_WAIT)
         board_step_cancel(k);
-    drop_pending(f, a);
-    uint32_t upto = popped_locked(f, a);    /* with the programmed step, if any */
-    if (mode == RT_WAIT)
-        upto = f->exec + (uint16_t)(a->executed - f->exec16);
+    a->head = (a->tail + keep) & RMASK;
+    f->qh = f->qt;
+    f->have = 0;
+    uint32_t upto = popped_locked(f, a) + keep;   /* with the programmed step, if any */
     board_irq_restore(st);
     truncate_runs(f, upto);
     if (mode != RT_STEP) {      /* stopped, or the next step is far away: stop now */
@@ -566,7 +579,7 @@ static void decelerate_axis(uint8_t k)
         c->planned = position_after_pushed(f);
         return;
     }
-    /* keep the programmed step, then ramp from its tick */
+    /* then ramp from the last kept step */
     uint32_t now = board_clock();
     uint32_t ts = now + (int16_t)(tk - (uint16_t)now);
     f->anchor = f->last_cp = ts;
