@@ -171,9 +171,9 @@ def inverse_dynamics_point(desc, P, dP, ddP, model: int = 1) -> np.ndarray:
     """τ_a of ONE platform sample (3,): IK + (3.29) in one compiled call (a few µs).
 
     Same refusals as ``inverse_dynamics`` (unreachable, joint limits, other
-    assembly mode, near-singular, non-finite); falls back to it where numba is missing.
+    assembly mode, near-singular, non-finite); the numpy route where numba is missing
+    (``dynamics.backend`` chooses).
     """
-    from . import compiled_id
-    if not compiled_id.HAVE_NUMBA:
-        return inverse_dynamics(desc, P, dP, ddP, model).tau
-    return compiled_id.inverse_dynamics_point(desc, P, dP, ddP, model)
+    from .backend import backend
+    from .compiled_id import _model
+    return backend(desc, _model(model)).inverse_dynamics_point(P, dP, ddP)

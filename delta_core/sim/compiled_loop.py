@@ -8,7 +8,7 @@ function, with the same equations taken from the same places:
 
 * the design model's M̄, C̄, ḡ (4.11) and the plant's RK4 step are the
   compiled kernel's ``kernel`` and ``rk4_step`` (dynamics/compiled.py), as in
-  ``Controller.model_terms`` and ``Plant._rk4_compiled``;
+  ``Controller.model_terms`` and the plant's ``integrators.RK4``;
 * the control laws are those of control/computed_torque.py (4.18)/(4.26),
   sliding_mode.py (4.41)/(4.45) and rbf_sliding_mode.py (4.58)–(4.63),
   written for one robot in scalar loops, in the same order of operations;
@@ -38,8 +38,9 @@ def eligible(controller, plant) -> bool:
     """True where the compiled loop computes exactly what the Python loop would."""
     from ..control import REGISTRY
     from .plant import Plant
-    return (compiled.HAVE_NUMBA and type(plant) is Plant and plant.method == "rk4" and plant.use_compiled
-            and not plant.damping and np.size(np.asarray(plant.scale)) == 1
+    # plant.backend.compiled: numba present, asked for, and no numpy-only term (damping, friction)
+    return (type(plant) is Plant and plant.method == "rk4" and plant.backend.compiled
+            and plant.n_robots == 1
             and type(controller) is REGISTRY.get(getattr(controller, "name", None)))
 
 
@@ -200,14 +201,14 @@ def run(p, design, model, law, G, lim, k0, k1, t, qd, dqd, ddqd, D, scale, subst
 def _disturbance(plant, t, dt):
     """d at the RK4 stage times of every tick, in the plant's layout: (n, substeps, 3, n_s).
 
-    The same times as ``Plant._rk4_compiled`` (t + c h, t advanced by h per substep), the same
-    layout as ``Plant._disturbance_rows``; d is called directly (its shape checked once).
+    The same times as ``integrators.RK4`` (t + c h, t advanced by h per substep), the same
+    layout as ``Plant.disturbance_rows``; d is called directly (its shape checked once).
     """
     n, m = t.size, plant.substeps
     D = np.zeros((n, m, 3, plant._n))
     if plant.disturbance is None or n < 2:
         return D
-    plant._disturbance_rows(float(t[0]), 1)          # the shape check and its refusal
+    plant.disturbance_rows(float(t[0]), 1)           # the shape check and its refusal
     cols = np.r_[0:3, 9:12] if plant.model == 2 else np.arange(12)
     d = plant.disturbance
     h = dt / m
@@ -238,7 +239,7 @@ def _refuse(desc, plant, code, k, a, b, P, has_P):
     if code == TORQUE_NONFINITE:
         raise SingularityError("controller produced a non-finite torque")
     if code == PLANT_SINGULAR:
-        plant._refuse(a, 0, 1, b)
+        plant.refuse(a, 0, 1, b)
     raise SingularityError(f"the plant state became non-finite at t = {a:.6g} s "
                            "(it passed through a singular configuration)")
 
@@ -280,11 +281,8 @@ def run_ticks(desc, controller, plant, t, qd, dqd, ddqd, q0, progress=None):
 
 def _sync(controller, law, st, I, W):
     """Leave the controller object as the Python loop would (clock, integral, weights)."""
-    controller._t_prev = None if st[7] > 0.5 else float(st[6])
-    if law == 1:
-        controller._state["integral"] = I[None].copy()
-    if law == 3:
-        controller._state["W"] = W[None].copy()
+    state = {"integral": I[None].copy()} if law == 1 else ({"W": W[None].copy()} if law == 3 else {})
+    controller.restore(None if st[7] > 0.5 else float(st[6]), **state)
 
 
 def simulate_ticks(desc, controller, plant, t, qd, dqd, ddqd, Pd, q0, progress=None):
