@@ -246,9 +246,23 @@ static void read_stdin(void)
 }
 
 /* host -> board: one byte per byte time at the real baud rate */
+static volatile int uart_xoff;        /* simavr's receive FIFO is full: hold the line */
+
+static void uart_xoff_cb(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    uart_xoff = 1;
+}
+
+static void uart_xon_cb(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    uart_xoff = 0;
+}
+
 static avr_cycle_count_t rx_pump(struct avr_t *avr, avr_cycle_count_t when, void *param)
 {
     avr_irq_t *in = (avr_irq_t *)param;
+    if (uart_xoff)                   /* like a USB-serial bridge's FIFO: wait, lose nothing */
+        return when + (avr_cycle_count_t)(F_CPU * 10 / BAUD);
     while (H.rxi < H.rxn) {
         int b = wire_pass(&H.up, H.rxq[H.rxi++]);
         if (b >= 0) {
@@ -482,6 +496,8 @@ int main(int argc, char **argv)
     avr_irq_t *uirq_in = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
     avr_irq_t *uirq_out = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT);
     avr_irq_register_notify(uirq_out, uart_out, 0);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), uart_xoff_cb, 0);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), uart_xon_cb, 0);
     int slave;
     char name[256];
     if (openpty(&H.master, &slave, name, 0, 0) < 0) {

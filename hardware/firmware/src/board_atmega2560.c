@@ -421,9 +421,12 @@ void board_init(void)
     EIMSK |= _BV(INT4);
 
     /* UART0 115200 8N1, interrupt driven */
+    /* U2X before UBRR: the chip does not care, but simavr derives its byte
+     * time when UBRR is written and would otherwise run the receiver at half
+     * speed (its 64-byte FIFO then overflows on frames above ~116 bytes) */
+    UCSR0A = _BV(U2X0);
     UBRR0H = 0;
     UBRR0L = BAUD_UBRR;
-    UCSR0A = _BV(U2X0);
     UCSR0C = _BV(UCSZ01) | _BV(UCSZ00);
     UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
 

@@ -74,6 +74,12 @@ void frame_feed(uint8_t b, uint32_t now_ms)
         return;
     }
     buf[nbuf++] = b;
+    /* a started frame with a plausible LEN: nothing to decide before its last
+     * byte, so do not rescan the whole buffer per byte (that cost O(n) a byte
+     * and fell behind the line rate for frames above ~110 bytes) */
+    if (buf[0] == FRAME_SYNC && nbuf >= 2 && buf[1] >= FRAME_MIN_BODY && buf[1] <= MAX_BODY
+        && nbuf < (uint16_t)buf[1] + 4)
+        return;
     if (nbuf >= 2)
         scan(0);
 }
