@@ -1,7 +1,7 @@
 """Simulator benchmark (issue 3): real-time factor of closed-loop runs, and the literal plant.
 
 For the 3RUS, model 1, control at 1 kHz (ZOH), text gains, exact plant, on
-the reference circle from the SPEC start point:
+the reference circle from the thesis start point:
 
 1. accuracy match — a PD torque history (``--calibrate`` s) is replayed
    open-loop on the production ``Plant`` (its default fixed-step RK4), on a

@@ -1,7 +1,7 @@
 """The thesis's controller comparison (Bảng 4.1–4.4): 16 closed-loop cases.
 
 4 controllers × designed on model 1 or 2 × exact or perturbed plant, each
-from the SPEC start point onto the reference circle, control at ``rate_hz``
+from the thesis start point onto the reference circle, control at ``rate_hz``
 with zero-order hold.  The exact and perturbed plants of one controller run
 in lock-step (one batched plant), so the 16 cases cost 8 runs.
 """

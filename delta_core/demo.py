@@ -1,4 +1,4 @@
-"""``make demo`` (``python -m delta_core.demo --out DIR``): the reference scenarios of SPEC §4.
+"""``make demo`` (``python -m delta_core.demo --out DIR``): the reference scenarios of theory §4.
 
 1. The 3RUS reference circle P = (0.3 cos 2πt/T, 0.3 sin 2πt/T, −0.7) at
    T = 10 s and T = 1 s through model 1 (rigid rods) and model 2 (point

@@ -1,4 +1,4 @@
-"""The four robots of SPEC §1 with their scenarios (SPEC §4): parameters and data only.
+"""The four robots of theory §1 with their scenarios (theory §4): parameters and data only.
 
 Each preset is the keyword set of a ``RobotDescription``, including its
 ``scenario`` (``delta_core.scenario``): the reference path of §4 (one period

@@ -7,9 +7,9 @@ Families
 --------
 ``rus``  3RUS: rotary arm of length ``L1`` at ``A_i = (R, 0, 0)`` (leg frame),
          ``B_i = A_i + L1 (cos θ, 0, -sin θ)``; rod ``L2``.
-``pus``  3PUS: vertical slider, ``B_i = (R, 0, -d)``; rod ``L2`` (the SPEC's ``l``).
+``pus``  3PUS: vertical slider, ``B_i = (R, 0, -d)``; rod ``L2`` (the thesis's ``l``).
 
-Frames follow SPEC §1: O at the base centre, z up, leg frame i is the base
+Frames follow theory §1: O at the base centre, z up, leg frame i is the base
 frame turned by ``alpha[i]`` about z, the platform centre P hangs below.
 
 Staicu's set (§3.4.1.3) is printed with the platform *above* the base plane
@@ -46,7 +46,7 @@ def _slender(m: float, L: float) -> tuple:
 
 @dataclass(frozen=True)
 class Drive:
-    """Stepper drive train of one axis (SPEC §7); the same for the three axes.
+    """Stepper drive train of one axis (theory §7); the same for the three axes.
 
     The source gives neither the gear ratio nor the lead-screw pitch; the
     defaults below are documented assumptions and every field is configurable.
@@ -77,7 +77,7 @@ class Drive:
 
 @dataclass(frozen=True)
 class RobotDescription:
-    """One Delta robot of family ``rus`` or ``pus`` (SPEC §1, Bảng 1.2/1.3/3.1).
+    """One Delta robot of family ``rus`` or ``pus`` (theory §1, Bảng 1.2/1.3/3.1).
 
     Lengths in m, masses in kg, inertia in kg·m² about the body's centre of
     mass in its own frame (arm: x along the arm; rod: x along the rod),
@@ -262,7 +262,7 @@ TAU = 2.0 * math.pi
 
 
 def _presets() -> dict:
-    """The four parameter sets of SPEC §1 with their scenarios (``delta_core.presets``, built on demand)."""
+    """The four parameter sets of theory §1 with their scenarios (``delta_core.presets``, built on demand)."""
     return preset_data()
 
 

@@ -1,4 +1,4 @@
-"""The scenario a robot description carries (SPEC §4.3): reference path, start point, disturbance, gain sets.
+"""The scenario a robot description carries (theory §4.3): reference path, start point, disturbance, gain sets.
 
 A preset carries the thesis's scenario of that robot; a user's robot file may
 carry its own (``scenario:`` in the YAML/TOML).  What a description leaves out

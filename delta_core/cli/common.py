@@ -88,7 +88,7 @@ def effort_unit(desc) -> str:
 
 
 def coordinate_names(desc) -> list[str]:
-    """Names of the 12 model-1 coordinates in SPEC order (the family module's names)."""
+    """Names of the 12 model-1 coordinates in the thesis order (the family module's names)."""
     return [*desc.joint_names, *desc.kinematics.PASSIVE_NAMES, "x", "y", "z"]
 
 
@@ -139,7 +139,7 @@ def with_time(exc: KinematicsError, t, source: str) -> KinematicsError:
 
 
 def write_columns(path, columns, data, progress: Progress | None = None) -> None:
-    """CSV with a header and every float at full precision (%.17g, SPEC §9).
+    """CSV with a header and every float at full precision (%.17g, theory §9).
 
     Written to a temporary file and renamed, so a failed run leaves the old
     file (or none) behind, never a half-written one.

@@ -44,11 +44,11 @@ def register(sub) -> None:
     sp.add_argument("--design-model", type=model, default=1, metavar="1|2",
                     help="model the controller is designed on (default 1)")
     sp.add_argument("--perturbed", action="store_true",
-                    help="plant M, C, g × 1.2 plus the SPEC's sin/cos disturbance")
+                    help="plant M, C, g × 1.2 plus the thesis's sin/cos disturbance")
     loop_args(sp)
     sp.add_argument("--period", type=positive, default=None, help="period of the reference path [s]")
     sp.add_argument("--start", nargs=3, type=finite, metavar=("X", "Y", "Z"),
-                    help="platform start point, at rest (default: SPEC §4.3 P(0))")
+                    help="platform start point, at rest (default: theory §4.3 P(0))")
     sp.add_argument("--out", metavar="RUN.csv", help="CSV " + ",".join(RUN_COLUMNS))
     sp.add_argument("--plot", metavar="RUN.png", help="errors and torques")
     sp.add_argument("--json", action="store_true", help="one JSON line with the summary")

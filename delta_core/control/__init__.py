@@ -1,4 +1,4 @@
-"""Joint-space controllers on the mixed-coordinate ODE (SPEC §6)."""
+"""Joint-space controllers on the mixed-coordinate ODE (theory §6)."""
 from __future__ import annotations
 
 from ..errors import InputError

@@ -1,4 +1,4 @@
-"""Dynamics of both models: matrices, multiplier elimination, inverse dynamics (SPEC §2, §4).
+"""Dynamics of both models: matrices, multiplier elimination, inverse dynamics (theory §2, §4).
 
 ``MODELS[1]`` (rigid rods, 12 coordinates) and ``MODELS[2]`` (point masses,
 6 coordinates) expose the same functions: ``constraints``, ``constraint_jacobian``,
@@ -115,7 +115,7 @@ def inverse_dynamics_state(desc, model: int, s, ds, dds, multipliers: bool = Fal
 
 
 def inverse_dynamics(desc, P, dP, ddP, model: int = 1, multipliers: bool = False) -> InverseDynamicsResult:
-    """Inverse dynamics of a platform trajectory (SPEC §4): IK → s, ṡ, s̈ → (3.29).
+    """Inverse dynamics of a platform trajectory (theory §4): IK → s, ṡ, s̈ → (3.29).
 
     P, dP, ddP: (N, 3) or (3,).  Unreachable or near-singular samples are
     refused by the IK (typed error naming the sample) before anything else.

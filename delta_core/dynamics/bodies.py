@@ -1,4 +1,4 @@
-"""Rigid bodies in generalized coordinates and the matrices built from them (SPEC §2).
+"""Rigid bodies in generalized coordinates and the matrices built from them (theory §2).
 
 A model (``model1``, ``model2``) describes its bodies by the Jacobians of
 their centres of mass ``J_T = ∂r_C/∂s`` (base frame) and of their body-frame

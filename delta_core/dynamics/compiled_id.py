@@ -1,6 +1,6 @@
 """IK + inverse dynamics of platform samples in ONE compiled call (numba): one sample or a batch.
 
-The same algorithm as the numpy reference route ``inverse_dynamics`` (SPEC §3,
+The same algorithm as the numpy reference route ``inverse_dynamics`` (theory §3,
 §4), written for one sample in scalar loops so that a single platform sample
 costs a few µs instead of the ~50 µs of numpy call overhead:
 

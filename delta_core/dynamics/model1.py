@@ -1,6 +1,6 @@
-"""Model 1: each parallelogram is one uniform rigid rod (SPEC §2).
+"""Model 1: each parallelogram is one uniform rigid rod (theory §2).
 
-Coordinates (12, SPEC order) s = [q1 q2 q3 | a1 a2 a3 | b1 b2 b3 | x_P y_P z_P]
+Coordinates (12, thesis order) s = [q1 q2 q3 | a1 a2 a3 | b1 b2 b3 | x_P y_P z_P]
 with q the active joints (θ: 3RUS, d: 3PUS), a the rod angle about y (ψ for
 the 3RUS, θ for the 3PUS) and b = γ the rod angle about z.  Nine constraints,
 three per leg (legs 1..3 in order, rows x, y, z), eqs. (2.18) / (2.67):

@@ -1,4 +1,4 @@
-"""Model 2: massless rods with m2/2 lumped at each end (SPEC §2, Bảng 2.1).
+"""Model 2: massless rods with m2/2 lumped at each end (theory §2, Bảng 2.1).
 
 Coordinates (6) s = [q1 q2 q3 | x_P y_P z_P]; three constraints (2.49)/(2.84)
 

@@ -1,4 +1,4 @@
-"""The mixed-coordinate ODE in the active joints (SPEC §6, (4.8)–(4.12)).
+"""The mixed-coordinate ODE in the active joints (theory §6, (4.8)–(4.12)).
 
     M̄(q) q̈ + C̄(q, q̇) q̇ + ḡ(q) + d̄ = τ_a,
     M̄ = Rᵀ M R,  C̄ = Rᵀ (M Ṙ + C R),  ḡ = Rᵀ g,  d̄ = Rᵀ d,              (4.11)

@@ -1,4 +1,4 @@
-"""Kinematics shared by every Delta family (SPEC §1, §3).
+"""Kinematics shared by every Delta family (theory §1, §3).
 
 A family module (``rus``, ``pus``; found by name in ``FAMILIES``, as Klipper
 finds its kinematics) supplies only the actuated point ``B_i(q_i)`` of each leg
@@ -57,7 +57,7 @@ class IKResult:
     """Joint-space solution of a platform trajectory (batched, leading axis N).
 
     ``q, dq, ddq``: active joints and their rates (3.4), (3.6); ``s, ds, dds``:
-    the 12 model-1 coordinates [q | a1..3 | b1..3 | x y z] (SPEC order) and
+    the 12 model-1 coordinates [q | a1..3 | b1..3 | x y z] (thesis order) and
     their rates; ``residual``: max |f| of the 9 model-1 constraints per sample;
     ``cond_active`` (N, 3) and ``cond_passive`` (N,): conditioning measures.
     """
@@ -84,7 +84,7 @@ def _leg_joints(desc, P):
 
 
 def conditioning(desc, q, P):
-    """Conditioning measures of a pose (SPEC §3; thresholds in the description).
+    """Conditioning measures of a pose (theory §3; thresholds in the description).
 
     active  (N, 3): per leg 1/|cos∠(w_i, ∂B_i/∂q_i)| = |w||B'| / |w·B'|: the
             inverse (type-1) singularity where the rod is perpendicular to the
@@ -251,7 +251,7 @@ def joint_rates(desc, q, P, dP, ddP=None):
 
 
 def inverse_kinematics(desc, P, dP=None, ddP=None, check: bool = True) -> IKResult:
-    """Closed-form IK of a platform point or trajectory, with rates (SPEC §3).
+    """Closed-form IK of a platform point or trajectory, with rates (theory §3).
 
     Raises UnreachableError / SingularityError naming the first bad sample,
     its point and leg (``check=False`` skips the refusal, e.g. for plotting a

@@ -1,4 +1,4 @@
-"""The loop-closure constraints of both formulations, with their Jacobians (SPEC §2, §3).
+"""The loop-closure constraints of both formulations, with their Jacobians (theory §2, §3).
 
 Written once here and used by the IK residual, the Newton IK (§3.1.3), the
 dynamics (``dynamics.model1`` / ``model2`` re-export them) and both plants.

@@ -1,6 +1,6 @@
 """3RUS leg: a rotary arm of length L1 turning about the leg-frame y axis.
 
-In leg frame i (SPEC §1): ``A = (R, 0, 0)``, ``B(θ) = A + L1 (cos θ, 0, -sin θ)``
+In leg frame i (theory §1): ``A = (R, 0, 0)``, ``B(θ) = A + L1 (cos θ, 0, -sin θ)``
 (θ > 0 swings the arm down).  This module is the family-specific part the
 kinematics registry finds by name (``kinematics.FAMILIES``); everything else
 (rod, platform, constraints, dynamics) is shared with the 3PUS.  It is the

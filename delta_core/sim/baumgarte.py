@@ -1,4 +1,4 @@
-"""The thesis's literal plant: the Baumgarte-stabilised DAE of appendix "xvdot" (SPEC §5).
+"""The thesis's literal plant: the Baumgarte-stabilised DAE of appendix "xvdot" (theory §5).
 
 State: the n redundant coordinates s and their rates ṡ of model 1 (n = 12,
 24 states) or model 2 (n = 6).  At every evaluation, like the Matlab::
@@ -103,7 +103,7 @@ class BaumgartePlant:
 
     @classmethod
     def perturbed(cls, desc, scale: float = 1.2, **kw) -> "BaumgartePlant":
-        """xvdot_error: M, C, g × 1.2, the SPEC's disturbance, α = 40, β = 40√2."""
+        """xvdot_error: M, C, g × 1.2, the thesis's disturbance, α = 40, β = 40√2."""
         kw.setdefault("alpha", ALPHA_PERTURBED)
         kw.setdefault("beta", BETA_PERTURBED)
         return cls(desc, scale=scale, disturbance=spec_disturbance(desc), **kw)

@@ -1,9 +1,9 @@
-"""Closed-loop runs: desired Cartesian path → IK → controller (ZOH) → plant (SPEC §6).
+"""Closed-loop runs: desired Cartesian path → IK → controller (ZOH) → plant (theory §6).
 
 The controller runs at ``rate_hz`` and its torque is held until the next
 tick (zero-order hold); the plant integrates between ticks.  One row of the
 result per control tick: the state AT t and the torque applied from t to the
-next row (SPEC §9).  Several robots (a batched Plant, e.g. exact and
+next row (theory §9).  Several robots (a batched Plant, e.g. exact and
 perturbed side by side) can share one controller object: every array then
 has a case axis after time.
 """
@@ -82,7 +82,7 @@ def desired_joints(desc, path, t):
 
 
 def default_start(desc):
-    """The start point P(0) of the robot's scenario (SPEC §4.3 for the built robots), else None (the path start)."""
+    """The start point P(0) of the robot's scenario (theory §4.3 for the built robots), else None (the path start)."""
     from ..robot import scenario_of
     return scenario_of(desc).start
 
@@ -112,7 +112,7 @@ def simulate(desc, controller, path, duration: float, rate_hz: float = 1000.0, P
     The desired joint trajectory is computed up front (the whole path is
     refused if any sample is unreachable or near-singular, before anything
     moves).  ``P0``: the plant's start point, at rest (default: the robot's
-    scenario, SPEC §4.3).  ``plant`` is any object with the plant interface
+    scenario, theory §4.3).  ``plant`` is any object with the plant interface
     (``Plant``, ``sim.baumgarte.BaumgartePlant``; see ``sim.plant``): one loop
     drives both.  ``compiled_loop``: run the ticks in compiled code where that
     computes the same (``sim.compiled_loop.eligible``); False: the Python tick

@@ -1,4 +1,4 @@
-"""Integrators of the minimal-coordinate plant as small strategy objects (SPEC §5).
+"""Integrators of the minimal-coordinate plant as small strategy objects (theory §5).
 
 An integrator advances the active-joint state (q, q̇) of K robots by one
 control period dt with the effort τ held (zero-order hold):

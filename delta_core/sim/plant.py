@@ -1,4 +1,4 @@
-"""The simulated robot (SPEC §5): forward dynamics in the three active joints.
+"""The simulated robot (theory §5): forward dynamics in the three active joints.
 
 The plant integrates the mixed-coordinate ODE M̄(q) q̈ = τ − h(q, q̇) − d̄
 (4.12), h = C̄ q̇ + ḡ, on the state (q, q̇) only; the dependent coordinates

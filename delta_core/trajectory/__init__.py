@@ -1,5 +1,5 @@
 """Platform trajectories: analytic paths, time laws, the pick-and-place cycle,
-the SPEC §4 reference paths, sampling and CSV files.
+the theory §4 reference paths, sampling and CSV files.
 
 Every path has ``evaluate(t) -> (P, dP, ddP)`` with exact analytic
 derivatives (scalar t -> (3,), array t (N,) -> (N, 3); m, m/s, m/s²) and

@@ -1,4 +1,4 @@
-"""Trajectory CSV files (SPEC §9).
+"""Trajectory CSV files (theory §9).
 
 Columns (lower-case, any order, extra columns ignored):
 

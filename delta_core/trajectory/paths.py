@@ -202,7 +202,7 @@ class Harmonic:
     """A sum of sinusoids per axis: P_k(t) = offset_k + Σ (c cos ωt + s sin ωt) over the k-axis terms.
 
     ``terms`` is a tuple of (axis 0|1|2, ω in rad/s, c, s).  Covers the
-    reference paths of SPEC §4 exactly as printed.  ``period`` is the common
+    reference paths of theory §4 exactly as printed.  ``period`` is the common
     period (informative; used for default durations).
     """
 

@@ -1,4 +1,4 @@
-"""The reference platform paths of SPEC §4, one per preset, with the period as a parameter.
+"""The reference platform paths of theory §4, one per preset, with the period as a parameter.
 
 ======================  =====================================================  ==========
 preset                  P(t) at the default period T0                          T0

@@ -143,12 +143,12 @@ class SimulatorNode(Node):
             Param("perturbed", False, "perturbed plant: M, C, g scaled by perturbation_scale plus "
                   "the disturbance"),
             Param("perturbation_scale", 1.2, "factor on M, C, g when perturbed", low=0.1, high=10.0),
-            Param("disturbance", "spec", "additive disturbance when perturbed: spec (SPEC §6 sin/cos "
+            Param("disturbance", "spec", "additive disturbance when perturbed: spec (theory §6 sin/cos "
                   "pattern) or none", choices=("spec", "none")),
             Param("torque_limit", (), "actuator saturation, N·m or N: [] none, [one] or [j1, j2, j3]",
                   low=1e-9, lengths=(0, 1, 3), kind="float[]"),
             Param("substeps", 1, "RK4 steps per control period", low=1, high=1000),
-            Param("initial_position", (), "platform start point at rest [x, y, z] m; [] = the SPEC "
+            Param("initial_position", (), "platform start point at rest [x, y, z] m; [] = the thesis "
                   "start point of the built robots, else home", lengths=(0, 3), kind="float[]"),
             Param("duration_s", 0.0, "stop stepping after this much simulated time; 0 = run on",
                   low=0.0),

@@ -12,7 +12,7 @@ implementation with a second derivation, not with itself.
 * ``Ref.potential`` / ``Ref.kinetic``: π(s) and T(s, ṡ) of the same bodies.
 * ``Ref.christoffel_force``: C ṡ from finite-difference ∂M/∂s (Christoffel).
 
-The test paths (reference circles, Li & Xu, Staicu; SPEC §4) have exact
+The test paths (reference circles, Li & Xu, Staicu; theory §4) have exact
 analytic first and second derivatives.
 """
 from __future__ import annotations
@@ -146,7 +146,7 @@ class Ref:
 
 
 # --------------------------------------------------------------------------
-# Test paths of SPEC §4 (analytic derivatives).  Each returns t, P, dP, ddP.
+# Test paths of theory §4 (analytic derivatives).  Each returns t, P, dP, ddP.
 
 def circle(T, n, radius, z, sign_x=1.0, duration=None):
     """P = (sign_x ρ cos ωt, ρ sin ωt, z), ω = 2π/T, n samples on [0, duration]."""
@@ -164,7 +164,7 @@ def circle_at(t, T, radius, z, sign_x=1.0):
     return P, dP, ddP
 
 
-# default period / duration of each preset's reference path (SPEC §4)
+# default period / duration of each preset's reference path (theory §4)
 PATH_DURATION = {"3rus": 10.0, "3pus": 10.0, "3rus-li-xu": 4.0, "3rus-staicu": 6.0}
 
 

@@ -1,7 +1,7 @@
-"""Desired platform paths of the controller scenarios (SPEC §6), written from the SPEC.
+"""Desired platform paths of the controller scenarios (theory §6), written from the thesis.
 
 Only ``evaluate(t) -> (P, dP, ddP)`` for an array of times is needed by
-``delta_core.sim.simulate``.  These classes are written here from the SPEC's
+``delta_core.sim.simulate``.  These classes are written here from the thesis's
 formulas with exact analytic derivatives, so the closed-loop tests do not
 depend on the trajectory module (written by someone else) being finished.
 

@@ -1,7 +1,7 @@
 """The ``delta-core`` command line keeps its contract and its numbers are the physics'.
 
 Every subcommand runs as a real process (``python -m delta_core.cli``; the
-installed console script once).  Outputs are checked against the SPEC's
+installed console script once).  Outputs are checked against the thesis's
 equations written again here (constraints, rod lengths, the work balance),
 not only against the library; every user error ends with exit status 2 and
 exactly one line on stderr, without a traceback.
@@ -38,7 +38,7 @@ def run_json(*args):
 
 
 def spec_constraints(desc, s):
-    """The 9 model-1 constraints of SPEC §1 ((2.18) 3RUS, (2.67) 3PUS), written out."""
+    """The 9 model-1 constraints of theory §1 ((2.18) 3RUS, (2.67) 3PUS), written out."""
     s = np.asarray(s, float)
     f = []
     for i, a in enumerate(desc.alpha):
@@ -106,7 +106,7 @@ def test_ik_json_reproduces_the_thesis_check_value_and_satisfies_the_constraints
     assert set(js) >= {"q_a", "s", "residual", "cond_active", "cond_passive"}
     assert len(js["q_a"]) == 3 and len(js["s"]) == 12 and len(js["cond_active"]) == 3
     s = np.array(js["s"])
-    # SPEC §1 check value (appendix): θ, ψ, γ at P = (0.3, 0, -0.7)
+    # theory §1 check value (appendix): θ, ψ, γ at P = (0.3, 0, -0.7)
     np.testing.assert_allclose(s[:3], [-0.2348, 0.8105, 0.8105], atol=1e-4)
     np.testing.assert_allclose(s[3:6], [1.8465, 2.4499, 2.4499], atol=1e-4)
     np.testing.assert_allclose(s[6:9], [0, -0.3308, 0.3308], atol=1e-4)
@@ -204,7 +204,7 @@ def test_inverse_dynamics_model2_and_multipliers(fast_circle_csv, tmp_path):
     lib = inverse_dynamics(desc, P, dP, ddP, model=2, multipliers=True)
     np.testing.assert_array_equal(data[:, 13:16], lib.tau)
     np.testing.assert_array_equal(data[:, 16:], lib.lam)
-    # model 2 differs from model 1 on the fast circle by a clear margin (SPEC §4)
+    # model 2 differs from model 1 on the fast circle by a clear margin (theory §4)
     tau1 = inverse_dynamics(desc, P, dP, ddP, model=1).tau
     assert np.abs(data[:, 13:16]).max() > 1.05 * np.abs(tau1).max()
 
@@ -242,7 +242,7 @@ def test_trajectory_circle_then_inverse_dynamics(tmp_path):
     out = tmp_path / "tau.csv"
     run("inverse-dynamics", "--robot", "3rus", "--model", 1, "--trajectory", traj, "--out", out)
     _, tau = read_out(out)
-    # the CLI's circle is the SPEC's reference circle: same torques as the exact one
+    # the CLI's circle is the thesis's reference circle: same torques as the exact one
     w = 2 * math.pi
     c, s = np.cos(w * t), np.sin(w * t)
     ref = inverse_dynamics(desc, P, np.stack((-0.3 * w * s, 0.3 * w * c, 0 * t), 1),

@@ -5,7 +5,7 @@
 * non-finite or backwards time → InputError;
 * a measured configuration at or near a singularity → SingularityError: the
   3RUS inverse singularity (rod perpendicular to the arm's motion) is located
-  here independently from the geometry of SPEC §1, and a 3PUS joint vector
+  here independently from the geometry of theory §1, and a 3PUS joint vector
   for which no platform position exists;
 * random joint vectors over (and beyond) the joint range: a finite torque or a typed
   error, never NaN.

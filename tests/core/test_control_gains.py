@@ -1,6 +1,6 @@
 """Gain sets (text / code / tuned), gain files, and the PID Hurwitz condition (4.35).
 
-The ``text`` values are compared with the SPEC §6 table and the ``code`` values
+The ``text`` values are compared with the theory §6 table and the ``code`` values
 with the appendix figures quoted there; the Hurwitz check is compared with the
 roots of s³ + k_D s² + k_P s + k_I computed here by numpy.
 """
@@ -14,7 +14,7 @@ from delta_core.control import CONTROLLERS, gain_set_names, load_gains, make_con
 from delta_core.control.gains import PIDGains
 from delta_core.errors import InputError
 
-# SPEC §6, "Gains in the text (§4.3)"
+# theory §6, "Gains in the text (§4.3)"
 TEXT = {
     "3rus": {"pd": dict(kp=800, kd=100), "pid": dict(kp=800, kd=100, ki=150),
              "smc": dict(k_pd=20, k_s=20, lam=10),

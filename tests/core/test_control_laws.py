@@ -1,4 +1,4 @@
-"""Each control law produces the closed-loop error dynamics it is designed for (SPEC §6).
+"""Each control law produces the closed-loop error dynamics it is designed for (theory §6).
 
 With the design model equal to the plant, the torque u of each controller,
 fed to the plant's forward dynamics (Plant.acceleration — the per-leg

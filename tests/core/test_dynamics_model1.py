@@ -1,4 +1,4 @@
-"""Model 1 (rigid rods, 12 coordinates) against an independent derivation (SPEC §2).
+"""Model 1 (rigid rods, 12 coordinates) against an independent derivation (theory §2).
 
 The reference (``conftest.Ref``) rebuilds every body's centre of mass and
 rotation matrix from the thesis's definitions (2.21), (2.24), (2.69) and forms

@@ -330,7 +330,7 @@ def test_3rus_m1_coriolis_typos_c14_c41():
 
 def test_thesis_kronecker_C_is_not_skew_compatible():
     """Observation: with the thesis's own C (2.31) (printed, Matlab Cs), Ṁ − 2C is not skew
-    (e.g. Ṁ_11 = 0 but c_11 ≠ 0); the skew property of SPEC §2 holds for the library's C."""
+    (e.g. Ṁ_11 = 0 but c_11 ≠ 0); the skew property of theory §2 holds for the library's C."""
     d = load_robot("3rus")
     p = _par(d)
     s, ds = _random_s(d, 1, n=1)

@@ -1,4 +1,4 @@
-"""Inverse dynamics (3.29) and the multipliers λ checked against physics (SPEC §4).
+"""Inverse dynamics (3.29) and the multipliers λ checked against physics (theory §4).
 
 * work–energy balance ∫ τ·q̇ dt = ΔT + Δπ on the fast circles (T = 1 s);
 * the torque of an independent derivation τ = Rᵀ(M s̈ + C ṡ + g) with M, C ṡ,
@@ -263,7 +263,7 @@ def test_statics_model1_newton_euler_per_body(paths):
 
 @pytest.mark.parametrize("name", ["3rus", "3pus"])
 def test_model1_vs_model2_slow_and_fast(paths, plot_dir, name):
-    """T = 10 s: max|τ| within 1 %; T = 1 s: more than 5 % apart (1 kHz sampling, SPEC §4)."""
+    """T = 10 s: max|τ| within 1 %; T = 1 s: more than 5 % apart (1 kHz sampling, theory §4)."""
     from delta_core.plots import plot_torque_comparison
 
     out = {}

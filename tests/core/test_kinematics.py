@@ -1,6 +1,6 @@
 """Kinematics of both families checked against the thesis and against independent routes.
 
-* the appendix check value (SPEC §1);
+* the appendix check value (theory §1);
 * the closed-form IK against a Newton solve of the nine model-1 constraints
   written here (not the library's Newton);
 * FK ∘ IK = identity on random reachable points of every preset;
@@ -58,7 +58,7 @@ def test_presets_listed():
 # ----------------------------------------------------------------------------- thesis value
 
 def test_thesis_check_value_3rus():
-    """Appendix check value at P = (0.3, 0, -0.7) with the Bảng 1.2 parameters (SPEC §1)."""
+    """Appendix check value at P = (0.3, 0, -0.7) with the Bảng 1.2 parameters (theory §1)."""
     ik = inverse_kinematics(load_robot("3rus"), np.array([0.3, 0.0, -0.7]))
     np.testing.assert_allclose(ik.q, [-0.2348, 0.8105, 0.8105], atol=1e-4)
     np.testing.assert_allclose(ik.s[3:6], [1.8465, 2.4499, 2.4499], atol=1e-4)

@@ -1,4 +1,4 @@
-"""Robot descriptions: presets as printed (SPEC §1), YAML/TOML round trips, and every bad file.
+"""Robot descriptions: presets as printed (theory §1), YAML/TOML round trips, and every bad file.
 
 A bad file must raise DescriptionError naming the field and the reason (and
 the file), never a KeyError/TypeError or a half-built robot.
@@ -17,7 +17,7 @@ from delta_core.kinematics import inverse_kinematics
 
 PRESETS = ("3rus", "3pus", "3rus-li-xu", "3rus-staicu")
 
-# Parameter sets as printed (SPEC §1 table): L1, L2 (l), R, r, α, m1, m2 (rod total), mp
+# Parameter sets as printed (theory §1 table): L1, L2 (l), R, r, α, m1, m2 (rod total), mp
 PRINTED = {
     "3rus": dict(family="rus", L1=0.3, L2=0.8, R=0.266, r=0.04, alpha=(0, 2 * math.pi / 3, 4 * math.pi / 3),
                  m1=0.42, m2=0.4, mp=0.75),
@@ -52,7 +52,7 @@ def test_preset_loads_with_printed_parameters(name):
 
 @pytest.mark.parametrize("name", ["3rus", "3pus", "3rus-li-xu"])
 def test_default_inertia_is_slender_bar(name):
-    """Sets without inertia: m L²/12 about the two transverse axes, 0 about the bar (SPEC §1)."""
+    """Sets without inertia: m L²/12 about the two transverse axes, 0 about the bar (theory §1)."""
     d = load_robot(name)
     i2 = d.m2 * d.L2 ** 2 / 12
     np.testing.assert_allclose(d.I2_array, np.diag([0.0, i2, i2]), atol=1e-16)

@@ -29,7 +29,7 @@ from delta_core.sim.baumgarte import simulate as simulate_literal
 
 DT = 1e-3
 DURATION = 0.1
-P0 = (0.31, -0.01, -0.695)          # SPEC §4.3 start point of the 3RUS
+P0 = (0.31, -0.01, -0.695)          # theory §4.3 start point of the 3RUS
 AGREE_M = 1e-8                      # platform, literal (rtol 1e-7) vs Plant (RK4 at 1 kHz, ~1e-10 itself)
 AGREE_RAD = 1e-8
 

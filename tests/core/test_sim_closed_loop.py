@@ -1,5 +1,5 @@
-"""Closed-loop runs (SPEC §6, issue 3): control at 1 kHz with zero-order hold, plant at rest at
-the SPEC start points P(0), desired circles of §6 (tests/core/conftest_paths.py).
+"""Closed-loop runs (theory §6, issue 3): control at 1 kHz with zero-order hold, plant at rest at
+the thesis start points P(0), desired circles of §6 (tests/core/conftest_paths.py).
 
 Runs are shared between tests (module-scoped cache).  Each 2 s run drives two
 robots in lock-step: row 0 the exact plant (model 1, no disturbance), row 1
@@ -20,7 +20,7 @@ Checked against physics:
   control period: halving the period halves it);
 * the RBF-SMC Lyapunov function V = ½ vᵀM̄v + ½‖W‖²_F non-increasing on a run
   with the design model equal to the plant;
-* constraint drift ≤ 1e-8, also with the SPEC's sphere constraints written here.
+* constraint drift ≤ 1e-8, also with the thesis's sphere constraints written here.
 """
 from __future__ import annotations
 
@@ -171,7 +171,7 @@ def test_constraint_drift_stays_below_1e_8_in_closed_loop(name):
     for key in (("pd", 1, "text"), ("smc", 2, "tuned"), ("rbf-smc", 2, "tuned")):
         res = run(name, *key)
         assert res.residual_f.max() <= 1e-8 and res.residual_v.max() <= 1e-8, key
-        # the SPEC's sphere constraints (2.49)/(2.84) on the recorded joints and platform
+        # the thesis's sphere constraints (2.49)/(2.84) on the recorded joints and platform
         for row in (EXACT, PERTURBED):
             c = res.case(row)
             Rr = d.R - d.r
@@ -333,7 +333,7 @@ def test_simulate_refuses_bad_arguments():
 
 
 def test_saturated_plant_records_and_applies_the_clipped_torque():
-    """With torque_limit the run records the torque actually applied (SPEC §9), clipped per joint."""
+    """With torque_limit the run records the torque actually applied (theory §9), clipped per joint."""
     d = load_robot("3rus")
     free = simulate(d, make_controller("pd", d), spec_path("3rus"), 0.03, plant=Plant(d))
     clipped = simulate(d, make_controller("pd", d), spec_path("3rus"), 0.03, plant=Plant(d, torque_limit=20.0))

@@ -49,7 +49,7 @@ def test_compiled_loop_equals_the_python_loop(name, controller, design):
         if fast.weights is not None:
             np.testing.assert_allclose(fast.weights, ref.weights, rtol=0, atol=1e-12)
             assert np.abs(fast.weights[-1]).max() > 0       # the network did learn something
-        assert np.abs(fast.x - fast.xd).max() > 1e-4          # a real transient from the SPEC start point
+        assert np.abs(fast.x - fast.xd).max() > 1e-4          # a real transient from the thesis start point
         if plant.torque_limit is not None:
             assert np.abs(fast.tau).max() == pytest.approx(limit)   # saturation was exercised
         ref_ctrl = make_controller(controller, d, design)

@@ -3,7 +3,7 @@
 The 3RUS model-1 robot is written again as an MJCF, from the description
 alone: three arms on hinges, three rods on universal joints (two hinges at
 B_i: about the arm's y, then about the rotated z, so the rod frame is
-R_z(α) R_y(ψ) R_z(γ) as in SPEC §1), the platform on three slide joints (model
+R_z(α) R_y(ψ) R_z(γ) as in theory §1), the platform on three slide joints (model
 1 lets it translate only) and the three spherical joints at D_i as ``connect``
 equalities — 12 DOF, 9 constraints, 3 DOF, nothing shared with our code but
 the numbers of the description.  The same piecewise-constant torque history
@@ -61,7 +61,7 @@ class CirclePath:
         return P, dP, ddP
 
 
-# preset -> (path, start point): the 3RUS reference circle from the SPEC start point,
+# preset -> (path, start point): the 3RUS reference circle from the thesis start point,
 # and circles about home for the other two rotary presets (they have their own
 # inertia tensors, Staicu's with a non-zero axial rod inertia and rotated legs)
 CASES = {

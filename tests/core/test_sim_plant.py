@@ -1,8 +1,8 @@
-"""The simulated robot (SPEC §5): energy, work, constraints, perturbation, disturbance, saturation.
+"""The simulated robot (theory §5): energy, work, constraints, perturbation, disturbance, saturation.
 
 Physics checks, with quantities computed independently of the plant's own code
 where it matters: the energy is also evaluated with the reference bodies of
-conftest.Ref, the constraints with the SPEC's printed equations (velocity constraint by the complex step) (2.18)/(2.49)/
+conftest.Ref, the constraints with the thesis's printed equations (velocity constraint by the complex step) (2.18)/(2.49)/
 (2.67)/(2.84) written again here, the gravity torque as ∂π/∂q of the reference
 potential and the generalized disturbance by virtual work with ∂s/∂q from
 finite differences.
@@ -33,7 +33,7 @@ V0 = {"3rus": np.array([[0.3, -0.2, 0.1], [-0.3, 0.2, -0.1], [0.1, -0.2, 0.3]]),
 
 # --------------------------------------------------------------------------- helpers
 def spec_constraints(desc, model, s):
-    """f(s) of the SPEC (2.18)/(2.67) (model 1, 9 rows) or (2.49)/(2.84) (model 2, 3 rows)."""
+    """f(s) of the thesis (2.18)/(2.67) (model 1, 9 rows) or (2.49)/(2.84) (model 2, 3 rows)."""
     s = np.asarray(s)          # float, or complex for the complex-step derivative
     Rr = desc.R - desc.r
     out = []

@@ -1,4 +1,4 @@
-"""Reference paths of SPEC §4: the printed formulas, the period as a time scale, reachability, fallback."""
+"""Reference paths of theory §4: the printed formulas, the period as a time scale, reachability, fallback."""
 import math
 
 import numpy as np
@@ -13,7 +13,7 @@ PI = math.pi
 
 
 def spec(name, t, T=None):
-    """P(t) exactly as printed in SPEC §4 (Staicu's z mirrored: z_ours = -z_Staicu)."""
+    """P(t) exactly as printed in theory §4 (Staicu's z mirrored: z_ours = -z_Staicu)."""
     if name == "3rus":
         T = 1.0 if T is None else T
         return np.c_[0.3 * np.cos(2 * PI * t / T), 0.3 * np.sin(2 * PI * t / T), -0.7 + 0 * t]

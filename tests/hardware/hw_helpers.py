@@ -1,7 +1,7 @@
 """Helpers of the hardware tests: reference circles, axis configs, an independent step-time oracle.
 
 Reference joint trajectories come from the core's closed-form IK on the
-SPEC §4 circles with analytic platform derivatives (no trajectory module).
+theory §4 circles with analytic platform derivatives (no trajectory module).
 ``ideal_step_times`` is an independent oracle: it solves
 steps_per_unit · q(t) = level on the *analytic* joint trajectory (IK at
 P(t), Newton in t), not on the planner's interpolant.

@@ -2,7 +2,7 @@
 
 * joint states -> (P, Ṗ, P̈) -> τ equals the core's τ computed from the
   analytic platform circle directly;
-* the holding torque of the 3RUS at (0, 0, -0.7) is the SPEC's -2.7428 N·m;
+* the holding torque of the 3RUS at (0, 0, -0.7) is the thesis's -2.7428 N·m;
 * τ(k) = τ_g + (τ(1) - τ_g)/k² holds exactly for a trajectory slowed k times
   (evaluated independently on the circle of period k·T).
 """
