@@ -151,6 +151,12 @@ def _yaml_loader():
                 seen.add(key)
             return super().construct_mapping(node, deep)
 
+    # YAML 1.2 (and TOML) read 1e3 and 2E-5 as floats; PyYAML's 1.1 rules read them as text.
+    # Users write them unquoted and mean numbers; a quoted "1e3" stays text and is refused.
+    StrictLoader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$"),
+        list("-+0123456789."))
     return StrictLoader
 
 
@@ -253,8 +259,8 @@ def shown(value) -> str:
             float(value)
         except ValueError:
             return repr(value)
-        # YAML 1.1 reads 1e3 (no dot) as text, and '0.5' is text by its quotes
-        return f"the text {value!r}, not a number (write it unquoted, with a dot and a signed exponent: 1.0e+3)"
+        # a number in quotes is text
+        return f"the text {value!r}, not a number (write it without quotes)"
     if isinstance(value, (list, tuple)):
         return f"a list of {len(value)} items"
     if isinstance(value, dict):
