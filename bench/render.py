@@ -43,7 +43,8 @@ def table(section: dict) -> str:
         measured = f"{fmt(f['value'])} {f['unit']}".strip()
         if f.get("note"):
             measured += f" ({f['note']})"
-        rows.append(f"| {f['name']} | {measured} | {f['baseline']} | {f['aim']} | {met} |")
+        cells = (f["name"], measured, f["baseline"], f["aim"], met)
+        rows.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
     return "\n".join(rows)
 
 

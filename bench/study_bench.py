@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .results import Report
+
 AIM_ROBOT_S_PER_CPU_S = 100.0
 AIM_RUNS, AIM_SECONDS = 10_000, 300.0
 
@@ -104,6 +106,15 @@ def main(argv=None) -> dict:
         say(f"[2] study of {s['runs']} two-second runs on {s['workers']} local workers: {s['wall_s']:.1f} s wall "
             f"({s['runs_per_min']:.0f} runs/min, {s['tasks']} tasks, {s['diverged']} diverged); "
             f"10 000 runs -> {s['projected_10000_s']:.0f} s (aim < {AIM_SECONDS:g} s)")
+    rep = Report("study", "Many robots in lock-step and robustness studies (3RUS, 1 kHz, 2 s runs)")
+    rep.add(f"N = {b['N']} robots in lock-step, robot-seconds per CPU-second", b["robot_s_per_cpu_s"],
+            "robot-s/s", aim=(">=", AIM_ROBOT_S_PER_CPU_S),
+            baseline=f"reference numpy route {b['reference_robot_s_per_cpu_s']:.1f} robot-s/s")
+    if args.runs:
+        rep.add(f"study of {s['runs']} two-second runs on {s['workers']} local Dask workers, wall time",
+                s["wall_s"], "s", aim=("<=", AIM_SECONDS) if s["runs"] >= 10_000 else None,
+                note=f"{s['runs_per_min']:.0f} runs/min, {s['tasks']} tasks, {s['diverged']} diverged")
+    rep.save()
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "study_bench.json").write_text(json.dumps(out, indent=1) + "\n")
