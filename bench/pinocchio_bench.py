@@ -26,6 +26,7 @@ from delta_core import load_robot
 from delta_core.dynamics import compiled_id, inverse_dynamics, inverse_dynamics_point
 from delta_core.trajectory.reference import reference
 
+from .core_bench import timed
 from .results import Report
 
 
@@ -43,15 +44,6 @@ def _per_call(f, n, repeat=3, clock=time.perf_counter):
             f(k)
         out.append((clock() - t0) / n)
     return statistics.median(out)
-
-
-def _timed(f, repeat=5):
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
 
 
 def pinocchio_states(desc, n=1000):
@@ -99,8 +91,8 @@ def main() -> None:
         N = 100_000
         Pb, dPb, ddPb = _samples(d, N)
         compiled_id.inverse_dynamics_torques(d, Pb[:10], dPb[:10], ddPb[:10])
-        t_bat = _timed(lambda: compiled_id.inverse_dynamics_torques(d, Pb, dPb, ddPb)) / N
-        t_np = _timed(lambda: inverse_dynamics(d, Pb, dPb, ddPb, model=1), repeat=3) / N
+        t_bat = timed(lambda: compiled_id.inverse_dynamics_torques(d, Pb, dPb, ddPb)) / N
+        t_np = timed(lambda: inverse_dynamics(d, Pb, dPb, ddPb, model=1), repeat=3) / N
         print(f"{name}  batched per-sample rate: compiled {1 / t_bat:,.0f}/s, numpy route {1 / t_np:,.0f}/s, "
               f"Pinocchio {1 / t_pin:,.0f}/s  ({t_pin / t_bat:.1f}x, {t_pin / t_np:.1f}x)")
         rep.add(f"batched IK + model-1 ID (compiled, torques), ÷ Pinocchio's per-sample rate, {name.upper()}",
