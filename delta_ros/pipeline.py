@@ -9,7 +9,7 @@
     with delta_ros.Pipeline(robot="3rus", follow_path=False, duration_s=60.0) as p:
         p.publish_goal((0.05, 0.0, -0.75))  # a limited straight move to there
         p.wait_for(lambda: p.distance_to((0.05, 0.0, -0.75)) < 1e-3, 30.0, "the goal")
-        print(p.joint_states().position[:3], p.tracking_error())
+        print(p.joint_states().position[:3], p.tracking_error(), p.max_tracking_error())
 
 The nodes run in this process on a background executor thread (or, with
 ``processes=True``, each in its own child process), or — what the runner does,
@@ -422,6 +422,18 @@ class Pipeline:
     def tracking_error(self):
         """The latest joint error q − qᵈ (3,) from the controller's tracking_error, or None."""
         return np.array(self.monitor.error_v[-1][:3]) if self.monitor.error_v else None
+
+    def max_tracking_error(self, since_ns: int = 0) -> float | None:
+        """The largest |q − qᵈ| (rad or m) of the controller's tracking_error stamped at or after
+        ``since_ns`` (the robot's clock, e.g. ``sim_stamp_ns()`` when a goal was sent); None before
+        any."""
+        m = self.monitor
+        n = min(len(m.error_t), len(m.error_v))        # (appended by the executor thread)
+        if n == 0:
+            return None
+        t = np.asarray(m.error_t[:n], dtype=np.int64)
+        E = np.abs(np.asarray(m.error_v[:n], dtype=float)[:, :3])[t >= since_ns]
+        return float(E.max()) if E.size else None
 
     def platform_position(self):
         """The latest platform position (3,) from the simulator's platform_pose, or None."""

@@ -8,14 +8,20 @@ is the start time (0 = "now" for the receiver); long runs are sent in
 windows of ``window_s`` that overlap by one point, each published
 ``lead_s`` before the previous one ends.
 
-Goals on ``platform_goal`` (geometry_msgs/PointStamped) replace the current
-motion with a straight move from the current desired position (at rest)
-under ``max_velocity_m_s`` / ``max_acceleration_m_s2``.  Services ``~/start``
-(start the configured path now) and ``~/stop`` (publish the empty
-trajectory: receivers hold position) are std_srvs/Trigger.
+Goals on ``platform_goal`` (geometry_msgs/PointStamped) become straight moves
+between rests under ``max_velocity_m_s`` / ``max_acceleration_m_s2``, each
+from where the motion before it ends.  A goal move goes out in one message
+stamped 0 ("start on receipt", JointTrajectory's convention): the controller
+starts it at its own clock, wherever this node's clock lags.  A goal received
+while a motion is under way (or within ``goal_hold_s`` after its end, on this
+node's clock) waits for it; during an endless path it is refused (``~/stop``
+first).  Services ``~/start`` (start the configured path now) and ``~/stop``
+(publish the empty trajectory: receivers hold position; queued goals are
+dropped) are std_srvs/Trigger.
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +59,21 @@ class GeneratorConfig:
     a_max: float
     autostart: bool
     start_delay_ns: int
+    goal_hold_ns: int = 0
+
+
+@dataclass
+class Motion:
+    """What this node publishes now: ``path`` from ``t0_ns`` (this node's clock) for
+    ``duration_ns`` (0: endless); ``next_k`` = first sample of the next window."""
+    path: object
+    t0_ns: int
+    duration_ns: int
+    next_k: int = 0
+    goal: bool = False          # a goal move: one message stamped 0
+
+    def end_ns(self):
+        return self.t0_ns + self.duration_ns if self.duration_ns else None
 
 
 def _point(v, name, default):
@@ -110,7 +131,8 @@ def build_config(v) -> GeneratorConfig:
                          f"{MAX_POINTS_PER_MESSAGE} (send windows: window_s > 0)")
     return GeneratorConfig(desc, path, seconds_to_ns(duration), period_ns, window_ns, lead_ns,
                            v["frame_id"], v["max_velocity_m_s"], v["max_acceleration_m_s2"],
-                           v["autostart"], seconds_to_ns(v["start_delay_s"]))
+                           v["autostart"], seconds_to_ns(v["start_delay_s"]),
+                           seconds_to_ns(v["goal_hold_s"]))
 
 
 class TrajectoryGeneratorNode(Node):
@@ -151,14 +173,19 @@ class TrajectoryGeneratorNode(Node):
                   "position until then)", low=0.0, high=3600.0),
             Param("autostart", True, "publish the path as soon as a subscriber is matched (at once "
                   "if one already is)"),
+            Param("goal_hold_s", 0.1, "a goal waits until the motion before it has ended this long "
+                  "ago (on this node's clock, which may lag the controller's)", low=0.0, high=60.0),
         ], build_config, self._apply)
         self.pub = self.create_publisher(MultiDOFJointTrajectory, "platform_trajectory", latched_qos())
         self.create_subscription(PointStamped, "platform_goal", self._on_goal, control_qos())
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
-        self._active = None       # (path, t0_ns absolute, duration_ns, next sample index)
+        self._active: Motion | None = None
+        self._queue = deque()     # goal moves waiting for the motion before them
+        self._rest = None         # where the desired stopped (~/stop), else home
         self.published = 0
         self._timer = None
+        self._goal_timer = None
         self._await_timer = None
         if self.cfg.autostart:
             self._start_when_heard()
@@ -185,71 +212,127 @@ class TrajectoryGeneratorNode(Node):
         cfg = self.cfg
         now = self.get_clock().now().nanoseconds
         t0 = now + cfg.start_delay_ns if path is None else now
-        self._active = [path or cfg.path, t0, cfg.duration_ns if duration_ns is None else duration_ns, 0]
+        self._queue.clear()
+        self._active = Motion(path or cfg.path, t0, cfg.duration_ns if duration_ns is None else duration_ns)
         self._publish_next()
         if cfg.window_ns and self._timer is None:
             self._timer = self.create_timer(max(cfg.period_ns, cfg.lead_ns // 4) * 1e-9, self._on_timer)
 
     def _window(self):
-        path, t0, dur, k0 = self._active
-        cfg = self.cfg
-        n_total = dur // cfg.period_ns + 1 if dur else None
-        n = (cfg.window_ns // cfg.period_ns + 1) if cfg.window_ns else n_total
+        m, cfg = self._active, self.cfg
+        k0 = m.next_k
+        n_total = m.duration_ns // cfg.period_ns + 1 if m.duration_ns else None
+        n = (cfg.window_ns // cfg.period_ns + 1) if cfg.window_ns and not m.goal else n_total
         if n_total is not None:
             n = min(n, n_total - k0)
-        return path, t0, k0, n, n_total
+        return k0, n, n_total
 
     def _publish_next(self) -> None:
-        path, t0, k0, n, n_total = self._window()
+        k0, n, n_total = self._window()
         if n <= 1 and k0 > 0:
             return                                  # finished
-        cfg = self.cfg
+        cfg, m = self.cfg, self._active
         k = k0 + np.arange(n)
         t_s = k / (1e9 / cfg.period_ns)            # path time k / rate, as the core samples it
-        P, dP, ddP = path.evaluate(t_s)
-        start_ns = t0 + k0 * cfg.period_ns
-        self.pub.publish(platform_trajectory_msg(start_ns, (k - k0) * cfg.period_ns, P, dP, ddP,
-                                                 frame_id=cfg.frame_id))
+        P, dP, ddP = m.path.evaluate(t_s)
+        start_ns = m.t0_ns + k0 * cfg.period_ns
+        # a goal move starts on receipt (stamp 0): stamped with this node's clock, which lags a
+        # lock-step controller's, it would arrive partly in the past and start with a jump
+        self.pub.publish(platform_trajectory_msg(0 if m.goal else start_ns, (k - k0) * cfg.period_ns,
+                                                 P, dP, ddP, frame_id=cfg.frame_id))
         self.published += 1
-        self._active[3] = k0 + n - 1                # windows share their boundary point
+        m.next_k = k0 + n - 1                       # windows share their boundary point
         self._window_end_ns = start_ns + (n - 1) * cfg.period_ns
 
     def _on_timer(self) -> None:
-        if self._active is None:
+        if self._active is None or self._active.goal:
             return
-        path, t0, k0, n, n_total = self._window()
+        k0, n, n_total = self._window()
         if n_total is not None and k0 >= n_total - 1:
             return
         if self.get_clock().now().nanoseconds >= self._window_end_ns - self.cfg.lead_ns:
             self._publish_next()
 
+    def _evaluate(self, t_ns: int) -> np.ndarray:
+        m = self._active
+        t = (t_ns - m.t0_ns) * 1e-9
+        dur = m.duration_ns * 1e-9
+        return np.asarray(m.path.evaluate(min(max(t, 0.0), dur) if dur else max(t, 0.0))[0], float)
+
     def current_position(self) -> np.ndarray:
-        """Desired position now (the active path), else home."""
+        """Desired position now (the active path), else where ~/stop left it, else home."""
         if self._active is None:
-            return np.asarray(self.cfg.desc.home, float)
-        path, t0 = self._active[0], self._active[1]
-        t = (self.get_clock().now().nanoseconds - t0) * 1e-9
-        dur = self._active[2] * 1e-9
-        return np.asarray(path.evaluate(min(max(t, 0.0), dur) if dur else max(t, 0.0))[0], float)
+            return np.asarray(self.cfg.desc.home if self._rest is None else self._rest, float)
+        return self._evaluate(self.get_clock().now().nanoseconds)
 
     # -- goals and services ----------------------------------------------------------
+    def _busy_until(self) -> int | None:
+        """This node's time until which a new goal waits (None: a goal starts now)."""
+        if self._queue:
+            return None           # (a queued goal waits behind the last one queued)
+        end = None if self._active is None else self._active.end_ns()
+        return None if end is None else end + self.cfg.goal_hold_ns
+
+    def _goal_start(self) -> np.ndarray:
+        """Where the move to a new goal starts: the end of the last goal queued, of the motion
+        under way, or the desired position now (at rest)."""
+        if self._queue:
+            return np.asarray(self._queue[-1][0].p1, float)
+        if self._active is not None and self._active.duration_ns:
+            return self._evaluate(self._active.end_ns())
+        return self.current_position()
+
     def _on_goal(self, msg: PointStamped) -> None:
         try:
             goal = finite_vector(msg.point, "point")
             if msg.header.frame_id and msg.header.frame_id != self.cfg.frame_id:
                 raise MessageError("header.frame_id", f"is '{msg.header.frame_id}', expected "
                                    f"'{self.cfg.frame_id}'", "content")
+            if self._active is not None and not self._active.duration_ns:
+                raise MessageError("point", "cannot follow an endless path (forever): call ~/stop "
+                                   "first", "state")
             check_pose(self.cfg.desc, goal)
-            move = PointToPoint(tuple(self.current_position()), tuple(goal), self.cfg.v_max, self.cfg.a_max)
+            move = PointToPoint(tuple(self._goal_start()), tuple(goal), self.cfg.v_max, self.cfg.a_max)
             ts = np.linspace(0.0, move.duration, 65)
             check_pose(self.cfg.desc, move.evaluate(ts)[0])
+            # whole sample periods, at least one (a goal at the current position holds it)
+            dur_ns = max(1, -(-seconds_to_ns(move.duration) // self.cfg.period_ns)) * self.cfg.period_ns
+            if dur_ns // self.cfg.period_ns + 1 > MAX_POINTS_PER_MESSAGE:
+                raise InputError("point", f"the {move.duration:.6g} s move would take more than "
+                                 f"{MAX_POINTS_PER_MESSAGE} points at sample_rate_hz (a goal move goes "
+                                 "out in one message): raise max_velocity_m_s or lower the rate")
         except (MessageError, KinematicsError, InputError) as exc:
             self.refusals.refuse("platform_goal", exc, getattr(exc, "kind", type(exc).__name__))
             return
-        self.get_logger().info(f"goal {goal.tolist()}: {move.duration:.3f} s move")
-        # whole sample periods, at least one (a goal at the current position holds it)
-        dur_ns = max(1, -(-seconds_to_ns(move.duration) // self.cfg.period_ns)) * self.cfg.period_ns
-        self.start(move, dur_ns)
+        wait = self._busy_until()
+        now = self.get_clock().now().nanoseconds
+        queued = bool(self._queue) or (wait is not None and now < wait)
+        self.get_logger().info(f"goal {goal.tolist()}: {move.duration:.3f} s move"
+                               + (" (waits for the motion under way)" if queued else ""))
+        self._queue.append((move, dur_ns))
+        self._release_goals()
+
+    def _release_goals(self) -> None:
+        """Start the first queued goal move once the motion before it has ended (and held)."""
+        if not self._queue:
+            self._cancel_goal_timer()
+            return
+        end = None if self._active is None else self._active.end_ns()
+        if end is not None and self.get_clock().now().nanoseconds < end + self.cfg.goal_hold_ns:
+            if self._goal_timer is None:        # this node's clock (the sim clock with use_sim_time)
+                self._goal_timer = self.create_timer(min(0.01, max(self.cfg.period_ns * 1e-9, 1e-3)),
+                                                     self._release_goals)
+            return
+        move, dur_ns = self._queue.popleft()
+        self._active = Motion(move, self.get_clock().now().nanoseconds, dur_ns, goal=True)
+        self._publish_next()
+        if not self._queue:
+            self._cancel_goal_timer()
+
+    def _cancel_goal_timer(self) -> None:
+        if self._goal_timer is not None:
+            self.destroy_timer(self._goal_timer)
+            self._goal_timer = None
 
     def _on_start(self, request, response):
         try:
@@ -261,7 +344,11 @@ class TrajectoryGeneratorNode(Node):
         return response
 
     def _on_stop(self, request, response):
+        if self._active is not None:
+            self._rest = self.current_position()     # receivers hold (about) here
         self._active = None
+        self._queue.clear()
+        self._cancel_goal_timer()
         msg = MultiDOFJointTrajectory(joint_names=["platform"])
         msg.header.frame_id = self.cfg.frame_id
         self.pub.publish(msg)

@@ -17,14 +17,7 @@ def test_every_example_is_listed():
     assert sorted(p.stem for p in EXAMPLES.glob("*.py")) == sorted(NAMES)
 
 
-# Open bug: in pick_and_place the second and later goals start with a jump of the desired joints
-# (worst joint error ~4e-2 rad instead of ~5e-5); goal moves are stamped with the generator's
-# sim time, which lags the controller's. Non-strict xfail until fixed; the other examples must pass.
-PARAMS = [pytest.param(n, marks=pytest.mark.xfail(strict=False, reason="goal moves start with a jump (open)"))
-          if n == "pick_and_place" else n for n in NAMES]
-
-
-@pytest.mark.parametrize("name", PARAMS)
+@pytest.mark.parametrize("name", NAMES)
 def test_example_exits_0(name):
     if name == "stepper_bridge_lifecycle":
         pytest.importorskip("hardware")

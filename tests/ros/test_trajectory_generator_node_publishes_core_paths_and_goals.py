@@ -82,6 +82,41 @@ def test_a_goal_becomes_a_limited_straight_move_from_the_current_position(spinne
     u = (pts.x - pts.x[0]) - np.outer((pts.x - pts.x[0]) @ d / (d @ d), d)
     assert np.abs(u).max() < 1e-12
     assert np.abs(pts.dx[0]).max() == 0.0 and np.abs(pts.dx[-1]).max() < 1e-12
+    # stamped 0, "start on receipt": the controller starts it at its own clock (a stamp from this
+    # node's clock, behind a lock-step controller's, would put the move's start in its past)
+    assert pts.start_ns == 0
+
+
+def test_a_goal_sent_during_a_move_waits_for_its_end_and_starts_there(spinner, rig):
+    node, drv, got = rig(autostart=False, max_velocity_m_s=0.2, max_acceleration_m_s2=2.0,
+                         sample_rate_hz=500.0, goal_hold_s=0.05)
+    pub = drv.publisher(PointStamped, "platform_goal")
+    t_sent = node.get_clock().now().nanoseconds
+    for xyz in ((0.1, 0.0, -0.7), (0.1, 0.0, -0.78)):
+        goal = PointStamped()
+        goal.header.frame_id = "base"
+        goal.point.x, goal.point.y, goal.point.z = xyz
+        pub.publish(goal)
+        spinner.until(lambda: len(got) >= 1, 5.0, "the first move")
+    spinner.until(lambda: len(got) == 2, 5.0, "the second move, after the first")
+    waited = (node.get_clock().now().nanoseconds - t_sent) * 1e-9
+    first, second = (parse_platform_trajectory(m) for m in got)
+    assert first.start_ns == second.start_ns == 0
+    assert waited >= first.t_ns[-1] * 1e-9 + 0.05         # the first's duration, then the hold
+    np.testing.assert_array_equal(second.x[0], first.x[-1])    # from where the first ends, at rest
+    np.testing.assert_allclose(second.x[-1], [0.1, 0.0, -0.78], atol=1e-12)
+    assert np.abs(second.dx[0]).max() == 0.0
+
+
+def test_a_goal_during_an_endless_path_is_refused(spinner, rig):
+    node, drv, got = rig(sample_rate_hz=100.0, window_s=0.1, forever=True)
+    spinner.until(lambda: got, 5.0, "the endless path")
+    goal = PointStamped()
+    goal.header.frame_id = "base"
+    goal.point.x, goal.point.y, goal.point.z = 0.05, 0.0, -0.75
+    drv.publisher(PointStamped, "platform_goal").publish(goal)
+    spinner.until(lambda: node.refusals.total == 1, 5.0, "the refusal")
+    assert "~/stop" in node.refusals.last["platform_goal"]
 
 
 @pytest.mark.parametrize("point, frame, fragment", [
