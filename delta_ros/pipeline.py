@@ -212,7 +212,7 @@ class Pipeline:
         m = self.monitor
         if not self.opts.processes:
             if wait_for_trajectory and "controller" in self.in_process:
-                self.wait_for(lambda: bool(self.in_process["controller"]._segments), 30.0,
+                self.wait_for(lambda: bool(self.in_process["controller"].trajectory_starts_ns), 30.0,
                               "the controller to take the trajectory")
             self._add("simulator")
             return

@@ -163,6 +163,17 @@ class ControllerNode(Node):
         return response
 
     # -- trajectory ---------------------------------------------------------------
+    @property
+    def trajectory_starts_ns(self) -> tuple:
+        """Start times (ns, the control clock) of the trajectories held, oldest first; () = none
+        (holding or waiting)."""
+        return tuple(start for start, _ in self._segments)
+
+    @property
+    def mode(self) -> str:
+        """'following' a trajectory, 'holding' a position, or 'waiting' for a trajectory."""
+        return "following" if self._segments else ("holding" if self._hold is not None else "waiting")
+
     def _desired(self, t_ns: int):
         """(q, dq, ddq) at absolute t_ns, or None with nothing to follow."""
         seg = None
@@ -283,7 +294,7 @@ class ControllerNode(Node):
         self.error_pub.publish(err)
 
     def _publish_diagnostics(self) -> None:
-        mode = "following" if self._segments else ("holding" if self._hold is not None else "waiting")
+        mode = self.mode
         level = dg.ERROR if self.last_error else dg.OK
         self.diag_pub.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
             self.get_fully_qualified_name(), level, self.last_error or mode, mode=mode,

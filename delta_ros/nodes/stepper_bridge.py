@@ -72,6 +72,24 @@ def build_config(v) -> BridgeConfig:
                         float(v["watchdog_s"]))
 
 
+def warm_up_planner(cfg: BridgeConfig) -> None:
+    """Plan one short move at home with the port still closed.
+
+    The first plan of a process loads the compiled torque check (on a cold cache: compiles it,
+    a minute on a loaded machine), holding the GIL for up to ~0.6 s at a time.  Paid during a
+    live link it starved the heartbeat and the reader (board watchdog; "link lost" with an
+    in-process emulator) and delayed the first move past any sensible wait; so configure pays it.
+    """
+    from delta_core.kinematics import inverse_kinematics
+    from hardware import BoardConfig, JointTrajectory as HwTrajectory, plan
+    q = inverse_kinematics(cfg.desc, np.asarray(cfg.desc.home, float)).q
+    try:
+        plan(HwTrajectory.min_jerk(q, q + 1e-3, 0.1), BoardConfig.from_description(cfg.desc),
+             clock_hz=10_000_000, robot=cfg.desc)
+    except DeltaError:
+        pass                  # a refusal still went through every check (and compiled them)
+
+
 class _BoardWorker:
     """Owns the Board; runs commands from a queue and keeps the latest status."""
 
@@ -283,6 +301,7 @@ class StepperBridgeNode(LifecycleNode):
                                     "emulator pty is needed)")
             return TransitionCallbackReturn.FAILURE
         try:
+            warm_up_planner(self.cfg)
             self.worker = _BoardWorker(self.cfg, self.get_logger())
             ident = self.worker.call(self.worker.configure)
         except Exception as exc:

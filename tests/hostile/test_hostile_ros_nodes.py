@@ -116,7 +116,7 @@ def test_the_controller_refuses_targets_outside_the_limits_and_a_future_stamp_al
     traj.publish(joint_trajectory_msg(NAMES, now, np.array([0, 100, 200]) * MS, far))
     spinner.until(lambda: node.refusals.counts["joint_trajectory"] == 1, 10.0, "trajectory refused")
     assert "joint limits" in node.refusals.last["joint_trajectory"]
-    assert not node._segments
+    assert not node.trajectory_starts_ns
     # states: good, one far in the future, good again -> two commands, one refusal
     states.publish(_state(now, q0))
     spinner.until(lambda: len(efforts) == 1, 10.0, "first command")

@@ -117,12 +117,12 @@ def test_a_new_trajectory_replaces_the_old_from_its_start_and_an_empty_one_holds
     desc, t, ik = _circle_joints()
     now = node.get_clock().now().nanoseconds
     traj.publish(joint_trajectory_msg(NAMES, now, t, ik.q, ik.dq, ik.ddq))
-    spinner.until(lambda: len(node._segments) == 1, 10.0, "the first trajectory")
+    spinner.until(lambda: len(node.trajectory_starts_ns) == 1, 10.0, "the first trajectory")
     # the second one starts 20 ms later at a different place
     q2 = ik.q + 0.01
     traj.publish(joint_trajectory_msg(NAMES, now + 20 * MS, t, q2, ik.dq, ik.ddq))
     # (a loaded machine may take longer than a fixed wait to process a 3000-point trajectory)
-    spinner.until(lambda: len(node._segments) == 2, 10.0, "the second trajectory")
+    spinner.until(lambda: len(node.trajectory_starts_ns) == 2, 10.0, "the second trajectory")
     for k, t_ns in enumerate((now + 10 * MS, now + 30 * MS)):
         states.publish(_state(t_ns, ik.q[0], np.zeros(3)))
         spinner.until(lambda: len(errors) == k + 1, 5.0, "error")

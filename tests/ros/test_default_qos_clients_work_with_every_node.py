@@ -124,7 +124,7 @@ def test_joint_trajectory_and_joint_states_in_effort_commands_out(spinner, ros_c
     now = node.get_clock().now().nanoseconds
     traj = joint_trajectory_msg(NAMES, now, np.array([0, 10**9]), np.vstack([q, q]))
     user.publish_when_matched(user.pub(JointTrajectory, "joint_trajectory"), traj, "joint_trajectory")
-    user.until(lambda: node._segments, 10.0, "the controller to take the trajectory")
+    user.until(lambda: node.trajectory_starts_ns, 10.0, "the controller to take the trajectory")
     js = JointState(name=list(NAMES), position=q.tolist(), velocity=[0.0] * 3)
     js.header.stamp = time_msg(now + 1_000_000)
     user.publish_when_matched(user.pub(JointState, "joint_states"), js, "joint_states")
@@ -142,8 +142,6 @@ def test_effort_commands_in_joint_states_out(spinner, ros_context, user):
     user.until(lambda: any(stamp_ns(s.header.stamp) == 2_000_000 for s in states), 10.0, "state 1")
 
 
-@pytest.mark.xfail(strict=False, reason="open: in the full suite the bridge sometimes does not run the 2-point "
-                   "trajectory sent right after a position command (passes alone)")
 def test_joint_trajectory_and_position_commands_move_the_stepper_bridge(spinner, ros_context, user):
     hardware = pytest.importorskip("hardware")
     from delta_ros.nodes.stepper_bridge import StepperBridgeNode
