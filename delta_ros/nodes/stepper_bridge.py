@@ -90,6 +90,18 @@ def warm_up_planner(cfg: BridgeConfig) -> None:
         pass                  # a refusal still went through every check (and compiled them)
 
 
+def freeze_heap() -> None:
+    """Keep what exists now (imports, the compiled code just loaded) out of full collections.
+
+    Over numba's heap a generation-2 collection stopped every thread of the process for
+    0.4-1.8 s on a loaded machine (measured with gc.callbacks): longer than the link's loss
+    timeout and the board's watchdog.  What exists at configure lives as long as the process.
+    """
+    import gc
+    gc.collect()
+    gc.freeze()
+
+
 class _BoardWorker:
     """Owns the Board; runs commands from a queue and keeps the latest status."""
 
@@ -301,7 +313,8 @@ class StepperBridgeNode(LifecycleNode):
                                     "emulator pty is needed)")
             return TransitionCallbackReturn.FAILURE
         try:
-            warm_up_planner(self.cfg)
+            warm_up_planner(self.cfg)           # both before the port opens: they stall
+            freeze_heap()
             self.worker = _BoardWorker(self.cfg, self.get_logger())
             ident = self.worker.call(self.worker.configure)
         except Exception as exc:

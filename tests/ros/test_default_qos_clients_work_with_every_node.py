@@ -143,13 +143,15 @@ def test_effort_commands_in_joint_states_out(spinner, ros_context, user):
 
 
 def test_joint_trajectory_and_position_commands_move_the_stepper_bridge(spinner, ros_context, user):
-    hardware = pytest.importorskip("hardware")
+    pytest.importorskip("hardware")
     from delta_ros.nodes.stepper_bridge import StepperBridgeNode
+    from delta_ros.runner.processes import EmulatorProcess
     desc = load_robot("3rus")
-    cfg = hardware.BoardConfig.from_description(desc)
     q0 = inverse_kinematics(desc, np.asarray(desc.home, float)).q
-    emu = hardware.Emulator(robot=desc, initial_positions=np.floor(cfg.to_steps(q0) + 0.5)
-                            .astype(int).tolist()).start()
+    # the board in its own process (at the home pose), as the runner has it: in this process its
+    # replies would wait for the GIL behind the test's spinning, and a loaded machine stretches
+    # that past the link's loss timeout
+    emu = EmulatorProcess("3rus")
     try:
         node = _node(spinner, ros_context, StepperBridgeNode, port=emu.port, autostart=True,
                      home_on_activate=True, watchdog_s=1.0, target_time_s=0.2)
