@@ -33,7 +33,8 @@ from .errors import (AccelerationError, JointLimitError, StartMismatchError, Ste
                      TorqueLimitError)
 from .feasibility import check_torques
 from .joint_trajectory import JointTrajectory
-from .stepping import IdealSteps, SpacingError, compress_axis, ideal_steps
+from .stepping import IdealSteps, SpacingError, compress_times, ideal_steps
+from .stepping_kernels import HAVE_NUMBA, min_gap
 
 
 class TimeScaledWarning(UserWarning):
@@ -196,7 +197,7 @@ def _rates(traj, config, grid, max_total=None):
     return max(1.0, k_rate, k_acc, k_jump, k_tot), errs
 
 
-def _check_dynamic(traj, config, desc, max_total=None):
+def _check_dynamic(traj, config, desc, max_total=None, compiled=True):
     """(needed scale, first error or None) of rate, acceleration and torque."""
     grid = traj.dense()
     k, errs = _rates(traj, config, grid, max_total)
@@ -205,7 +206,7 @@ def _check_dynamic(traj, config, desc, max_total=None):
         unit = config.axes[0].effort_unit
         try:
             _, _, k_tau = check_torques(desc, config.torque_limits, t, q, dq, ddq, unit=unit,
-                                        sample_index=lambda n: _nearest_sample(traj, t[n]))
+                                        sample_index=lambda n: _nearest_sample(traj, t[n]), compiled=compiled)
         except TorqueLimitError as exc:
             errs.append(exc)
             k_tau = math.inf if exc.scale is None else exc.scale
@@ -215,11 +216,14 @@ def _check_dynamic(traj, config, desc, max_total=None):
 
 def plan(traj: JointTrajectory, config: BoardConfig, *, clock_hz: int, start_positions=None,
          robot=None, time_scale: bool = False, min_spacing_ticks: int | None = None,
-         max_rate_total: float | None = None) -> Plan:
+         max_rate_total: float | None = None, compiled: bool = True) -> Plan:
     """Check and encode ``traj`` for the board (see the module docstring).
 
     ``max_rate_total``: the board's limit on the step rate summed over the
     axes (identity ``max_rate_total``); the per-axis limit is in ``config``.
+    ``compiled``: the compiled kernels (stepping_kernels, the compiled torque
+    check) where numba is present; False: the numpy routes, the reference —
+    the same plan bit for bit (tests/hardware/test_hw_planner_compiled.py).
     """
     k_total = 1.0
     spu = config.steps_per_unit
@@ -235,11 +239,12 @@ def plan(traj: JointTrajectory, config: BoardConfig, *, clock_hz: int, start_pos
                 f"(q={have[j] / spu[j]:.6g} {config.unit}): move there first")
     for _attempt in range(4):
         coeffs = traj.coefficients()
-        ideal = tuple(ideal_steps(traj.t, coeffs[:, j], spu[j], traj.q[:, j]) for j in range(3))
+        ideal = tuple(ideal_steps(traj.t, coeffs[:, j], spu[j], traj.q[:, j], compiled=compiled)
+                      for j in range(3))
         _limits(traj, config, ideal, robot)
-        k, err = _check_dynamic(traj, config, robot, max_rate_total)
+        k, err = _check_dynamic(traj, config, robot, max_rate_total, compiled)
         if err is None:
-            k_sp, err = _spacing(traj, config, ideal, clock_hz, min_spacing_ticks)
+            k_sp, err = _spacing(traj, config, ideal, clock_hz, min_spacing_ticks, compiled)
             k = max(k, k_sp)
         if err is None:
             break
@@ -257,17 +262,16 @@ def plan(traj: JointTrajectory, config: BoardConfig, *, clock_hz: int, start_pos
     min_sp = _min_spacing(config, clock_hz, min_spacing_ticks)
     segs = []
     for j in range(3):
-        T = (ideal[j].times - traj.t[0]) * f
         try:
-            segs.append(compress_axis(j, T, ideal[j].dirs, E, min_sp[j]))
+            segs.append(compress_times(j, ideal[j].times, traj.t[0], f, ideal[j].dirs, E, min_sp[j],
+                                       compiled=compiled))
         except SpacingError as exc:  # cannot happen after _spacing; kept as a typed refusal
             t = float(ideal[j].times[exc.step])
             raise StepRateError("steps closer than the pulse limit", t=t, joint=j,
                                 sample=_nearest_sample(traj, t)) from None
     end = np.floor(config.to_steps(traj.q[-1]) + 0.5).astype(np.int64)
     for j in range(3):  # carried fractions: the net pulses are the rounded target, exactly
-        net = int(np.where(segs[j].dirs < 0, -1, 1).sum()) if segs[j].dirs.size else 0
-        assert net == int(end[j] - want[j]), "net steps differ from the rounded target"
+        assert ideal[j].net_steps == int(end[j] - want[j]), "net steps differ from the rounded target"
     return Plan(traj, k_total, int(clock_hz), config.max_early_s, ideal, tuple(segs),
                 tuple(int(v) for v in want), tuple(int(v) for v in end))
 
@@ -278,22 +282,30 @@ def _min_spacing(config, clock_hz, override):
     return [protocol.min_step_spacing_ticks(clock_hz, a.max_step_rate_hz) for a in config.axes]
 
 
-def _spacing(traj, config, ideal, clock_hz, override):
+def _min_gap(times, clock_hz, compiled):
+    """(shortest ideal spacing in ticks, its index) = np.diff(times) * clock_hz's min and argmin."""
+    if compiled and HAVE_NUMBA:
+        d, n = min_gap(times, float(clock_hz))
+        return np.float64(d), int(n)
+    d = np.diff(times) * clock_hz
+    return d.min(), int(np.argmin(d))
+
+
+def _spacing(traj, config, ideal, clock_hz, override, compiled=True):
     """Exact check: the ideal spacing must leave one tick above the board's pulse limit."""
     min_sp = _min_spacing(config, clock_hz, override)
     k_need, err = 1.0, None
     for j, ist in enumerate(ideal):
         if ist.times.size < 2:
             continue
-        d = np.diff(ist.times) * clock_hz
+        d_min, n = _min_gap(ist.times, clock_hz, compiled)
         need = min_sp[j] + 1.0
-        if d.min() < need:
-            n = int(np.argmin(d))
-            k = need / d.min()
+        if d_min < need:
+            k = need / d_min
             if err is None:
                 t = float(ist.times[n + 1])
                 err = StepRateError("steps closer than the pulse limit", sample=_nearest_sample(traj, t), t=t,
-                                    joint=j, value=float(clock_hz / d.min()),
+                                    joint=j, value=float(clock_hz / d_min),
                                     limit=float(clock_hz / need), unit="steps/s", scale=k)
             k_need = max(k_need, k)
     return k_need, err

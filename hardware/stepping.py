@@ -30,9 +30,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
+from . import stepping_kernels as _kernels
 from .protocol import FRAC_BITS, HEAD_DIR_NEG, HEAD_FINAL, MAX_ADD, MAX_COUNT, MAX_INTERVAL
 
 # ----------------------------------------------------------------- ideal steps
@@ -110,14 +112,69 @@ def _newton(cr, s, lo, hi, sgn, tol=1e-9, max_iter=100):
 
 
 def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float,
-                q_knots: np.ndarray | None = None) -> IdealSteps:
+                q_knots: np.ndarray | None = None, *, compiled: bool = True) -> IdealSteps:
     """Half-integer crossings of x(t) = steps_per_unit · q(t) for one axis.
 
     ``coeffs`` (N-1, 6): power-basis coefficients of q on each piece in s in [0, 1].
     ``q_knots`` (N,): the sample values; at the knots they are used as given, so
     that the step count is exactly round(q_end·spu) - round(q_start·spu) even
     when the polynomial's end value differs in the last bit.
+    ``compiled``: solve the crossings in one compiled pass (stepping_kernels) where
+    numba is present; False: the numpy route, the reference (equal bit for bit).
     """
+    split = _monotone(t_knots, coeffs, steps_per_unit)
+    if compiled and _kernels.HAVE_NUMBA:
+        return _ideal_compiled(t_knots, split, steps_per_unit, q_knots)
+    pc = _pieces(t_knots, split, steps_per_unit, q_knots)
+    ext = (float(pc.ext_x[pc.kmin]), float(pc.ext_x[pc.kmax]), float(pc.ext_t[pc.kmin]),
+           float(pc.ext_t[pc.kmax]))
+    x_start, x_end = float(pc.xa[0]), float(pc.xb[-1])
+    if pc.total == 0:
+        return IdealSteps(np.zeros(0), np.zeros(0, np.int8), x_start, x_end, *ext)
+    times, dirs = _crossings(pc)
+    return IdealSteps(times, dirs, x_start, x_end, *ext)
+
+
+def _ideal_compiled(t_knots, split, steps_per_unit, q_knots):
+    """`ideal_steps` after the split: piece values and crossings by the compiled kernel."""
+    cx, h, d, piece, sa, sb = split
+    use_xk = q_knots is not None
+    xk = np.asarray(q_knots, dtype=float) * steps_per_unit if use_xk else h
+    times, dirs, *ext, code = _kernels.ideal(np.ascontiguousarray(cx), np.ascontiguousarray(d), piece, sa, sb,
+                                             np.ascontiguousarray(t_knots, dtype=float), h, xk, use_xk)
+    if code < 0:                                        # would be a solver bug: never send it
+        raise ArithmeticError("step times out of order: crossing solver failed")
+    return IdealSteps(times, dirs, *(float(v) for v in ext))
+
+
+@dataclass(frozen=True)
+class _Pieces:
+    """Monotone pieces of x(s) (split at the roots of dx/ds) and what the crossing solvers need of them."""
+
+    t_knots: np.ndarray
+    h: np.ndarray
+    piece: np.ndarray        # knot interval of each monotone piece
+    sa: np.ndarray           # its span [sa, sb] in s
+    sb: np.ndarray
+    c: np.ndarray            # (M, 6) coefficients of x in s
+    xa: np.ndarray           # x at sa, sb
+    xb: np.ndarray
+    na: np.ndarray           # round(x) at sa
+    cnt: np.ndarray          # signed steps on the piece
+    m0: np.ndarray           # Hermite end slopes of s(x), minus one
+    m1: np.ndarray
+    ext_t: np.ndarray
+    ext_x: np.ndarray
+    kmin: int
+    kmax: int
+
+    @property
+    def total(self) -> int:
+        return int(np.abs(self.cnt).sum())
+
+
+def _monotone(t_knots, coeffs, steps_per_unit):
+    """(cx, h, d, piece, sa, sb): x's coefficients, dx/ds's, and the pieces on which x is monotone."""
     cx = coeffs * steps_per_unit
     h = np.diff(t_knots)
     P = cx.shape[0]
@@ -126,6 +183,8 @@ def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float,
     scale = np.abs(cx).max(axis=1) + 1.0
     flat = np.abs(bern).max(axis=1) <= 1e-13 * scale       # constant piece
     mono = flat | np.all(bern > 0, axis=1) | np.all(bern < 0, axis=1)
+    if mono.all():
+        return cx, h, d, np.arange(P), np.zeros(P), np.ones(P)
     piece = [np.arange(P)[mono]]
     sa = [np.zeros(int(mono.sum()))]
     sb = [np.ones(int(mono.sum()))]
@@ -139,7 +198,11 @@ def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float,
     piece = np.concatenate(piece)
     sa, sb = np.concatenate(sa), np.concatenate(sb)
     order = np.lexsort((sa, piece))
-    piece, sa, sb = piece[order], sa[order], sb[order]
+    return cx, h, d, piece[order], sa[order], sb[order]
+
+
+def _pieces(t_knots, split, steps_per_unit, q_knots) -> _Pieces:
+    cx, h, d, piece, sa, sb = split
     c = cx[piece]
     xa, xb = _polyval(c, sa), _polyval(c, sb)
     if q_knots is not None:
@@ -151,11 +214,25 @@ def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float,
     ext_t = np.concatenate((t_knots[piece] + sa * h[piece], [t_knots[-1]]))
     ext_x = np.concatenate((xa, xb[-1:]))
     kmin, kmax = int(np.argmin(ext_x)), int(np.argmax(ext_x))
+    if not np.any(cnt):
+        return _Pieces(t_knots, h, piece, sa, sb, c, xa, xb, na, cnt, None, None, ext_t, ext_x, kmin, kmax)
+    # first guess: cubic Hermite interpolation of the inverse s(x) on the piece
+    dc = d[piece]
+    dxa, dxb = _polyval(dc, sa), _polyval(dc, sb)
+    span_x, span_s = xb - xa, sb - sa
+    # end slopes of s(x) in units of the piece, clipped to [0, 3] (a monotone cubic)
+    m0 = np.clip(np.where(dxa != 0, span_x / np.where(dxa != 0, dxa, 1.0), 3.0) / span_s, 0.0, 3.0) - 1.0
+    m1 = np.clip(np.where(dxb != 0, span_x / np.where(dxb != 0, dxb, 1.0), 3.0) / span_s, 0.0, 3.0) - 1.0
+    return _Pieces(t_knots, h, piece, sa, sb, c, xa, xb, na, cnt, m0, m1, ext_t, ext_x, kmin, kmax)
+
+
+def _crossings(pc: _Pieces):
+    """(times, dirs) of every half-integer crossing, vectorised over all steps (the reference route)."""
+    t_knots, h, piece, sa, sb, c, xa, xb, na = (pc.t_knots, pc.h, pc.piece, pc.sa, pc.sb, pc.c, pc.xa,
+                                                 pc.xb, pc.na)
+    cnt = pc.cnt
     n = np.abs(cnt)
     total = int(n.sum())
-    if total == 0:
-        return IdealSteps(np.zeros(0), np.zeros(0, np.int8), float(xa[0]), float(xb[-1]),
-                          float(ext_x[kmin]), float(ext_x[kmax]), float(ext_t[kmin]), float(ext_t[kmax]))
     rep = np.repeat(np.arange(piece.size), n)
     k = np.arange(total) - np.repeat(np.cumsum(n) - n, n)   # 0.. within the piece
     sgn_p = np.sign(cnt)
@@ -163,18 +240,12 @@ def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float,
     level = na[rep] + sgn * (k + 0.5)
     cr = np.ascontiguousarray(c.T)[:, rep]               # (6, total): one row per power
     cr[0] -= level                                        # solve p(s) = 0
-    # first guess: cubic Hermite interpolation of the inverse s(x) on the piece
-    dc = d[piece]
-    dxa, dxb = _polyval(dc, sa), _polyval(dc, sb)
     span_x, span_s = xb - xa, sb - sa
     ok_p = span_x != 0
     safe = np.where(ok_p, span_x, 1.0)
-    # end slopes of s(x) in units of the piece, clipped to [0, 3] (a monotone cubic)
-    m0 = np.clip(np.where(dxa != 0, span_x / np.where(dxa != 0, dxa, 1.0), 3.0) / span_s, 0.0, 3.0) - 1.0
-    m1 = np.clip(np.where(dxb != 0, span_x / np.where(dxb != 0, dxb, 1.0), 3.0) / span_s, 0.0, 3.0) - 1.0
     u = (level - xa[rep]) / safe[rep]
     v = 1.0 - u
-    H = u + u * v * (m0[rep] * v - m1[rep] * u)            # = 3u² - 2u³ + μ0 u v² - μ1 u² v
+    H = u + u * v * (pc.m0[rep] * v - pc.m1[rep] * u)      # = 3u² - 2u³ + μ0 u v² - μ1 u² v
     lo, hi = sa[rep], sb[rep]
     s = lo + span_s[rep] * H
     # one Newton step: its error is ~ (h ẍ / 2ẋ) · step², negligible once the step is < 1e-7
@@ -189,13 +260,12 @@ def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float,
     times = t_knots[piece[rep]] + s * h[piece[rep]]
     if times.size > 1 and np.diff(times).min() < 0:   # would be a solver bug: never send it
         raise ArithmeticError("step times out of order: crossing solver failed")
-    return IdealSteps(times, sgn.astype(np.int8), float(xa[0]), float(xb[-1]),
-                      float(ext_x[kmin]), float(ext_x[kmax]), float(ext_t[kmin]), float(ext_t[kmax]))
+    return times, sgn.astype(np.int8)
 
 
 # ----------------------------------------------------------------- segments
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class AxisSegments:
     """The segments of one axis and the exact ticks the board will step on.
 
@@ -204,6 +274,8 @@ class AxisSegments:
     step window is clipped by the start.
     ``anchors[j]`` is the tick segment j starts from (when the board begins
     executing it: the host must have delivered it by then).
+    ``exec_ticks`` (the board's tick of every step, a function of the segments)
+    and ``ideal_ticks`` are made on first use: streaming needs neither.
     """
 
     heads: np.ndarray
@@ -212,9 +284,9 @@ class AxisSegments:
     adds: np.ndarray
     anchors: np.ndarray
     start_anchor: int
-    exec_ticks: np.ndarray
-    ideal_ticks: np.ndarray
     dirs: np.ndarray
+    ideal_source: tuple      # (values, t0, scale): ideal ticks = (values - t0) · scale
+    frac_bits: int = FRAC_BITS
 
     @property
     def n_segments(self) -> int:
@@ -223,6 +295,22 @@ class AxisSegments:
     def items(self) -> list:
         return list(zip(self.heads.tolist(), self.counts.tolist(), self.intervals.tolist(),
                         self.adds.tolist()))
+
+    @cached_property
+    def ideal_ticks(self) -> np.ndarray:
+        v, t0, scale = self.ideal_source
+        return v if (t0, scale) == (0.0, 1.0) else (v - t0) * scale
+
+    @cached_property
+    def exec_ticks(self) -> np.ndarray:
+        F, n = self.frac_bits, self.counts
+        if _kernels.HAVE_NUMBA:
+            ex = np.empty(int(n.sum()), np.int64)
+            _kernels.step_ticks(self.anchors, n, self.intervals, self.adds, F, ex)
+            return ex
+        seg = np.repeat(np.arange(n.size), n)
+        m = np.arange(1, int(n.sum()) + 1) - np.repeat(np.cumsum(n) - n, n)
+        return ((self.anchors << F)[seg] + m * self.intervals[seg] + self.adds[seg] * ((m * (m - 1)) >> 1)) >> F
 
 
 def _fit(b, e, W, min_spacing, F, start_anchor, fit="ls"):
@@ -320,14 +408,26 @@ def _initial_chunks(T, early_ticks, run_start, run_end, gain):
 
 def compress_axis(axis: int, ideal_ticks: np.ndarray, dirs: np.ndarray, early_ticks: float,
                   min_spacing: int, frac_bits: int = FRAC_BITS, merge_rounds: int = 1,
-                  est_gain: float = 3.0, fit: str = "mid", parities=(0, 1)) -> AxisSegments:
-    """Segments for one axis whose ideal step ticks (relative to the tick of t0) are given."""
+                  est_gain: float = 3.0, fit: str = "mid", parities=(0, 1),
+                  compiled: bool = True) -> AxisSegments:
+    """Segments for one axis whose ideal step ticks (relative to the tick of t0) are given.
+
+    ``compiled``: windows, chunks, bisection and merging in one compiled pass
+    (stepping_kernels, fit="mid") where numba is present; it returns the
+    reference's segments exactly, and leaves a refusal to the numpy route below.
+    """
+    if compiled and fit == "mid" and _kernels.HAVE_NUMBA and ideal_ticks.size:
+        src = (np.ascontiguousarray(ideal_ticks, dtype=np.float64), 0.0, 1.0)
+        segs = _compress_compiled(axis, src, dirs, early_ticks, min_spacing, frac_bits,
+                                  merge_rounds, est_gain, tuple(int(p) for p in parities))
+        if segs is not None:
+            return segs
     K = ideal_ticks.size
     # the move starts early_ticks before t0 so that no window is clipped by the start
     start_anchor = -int(math.ceil(early_ticks))
     empty = np.zeros(0, np.int64)
     if K == 0:
-        return AxisSegments(empty, empty, empty, empty, empty, start_anchor, empty, ideal_ticks, dirs)
+        return AxisSegments(empty, empty, empty, empty, empty, start_anchor, dirs, (ideal_ticks, 0.0, 1.0), frac_bits)
     lo = np.ceil(ideal_ticks - early_ticks).astype(np.int64)
     hi = np.floor(ideal_ticks).astype(np.int64)
     c = (lo + hi) // 2
@@ -386,10 +486,53 @@ def compress_axis(axis: int, ideal_ticks: np.ndarray, dirs: np.ndarray, early_ti
     heads = (axis + np.where(neg, HEAD_DIR_NEG, 0)).astype(np.int64)
     heads[-1] |= HEAD_FINAL
     anchors = np.where(b > 0, c[np.maximum(b - 1, 0)], start_anchor)
-    seg = np.repeat(np.arange(b.size), n)
-    m = np.arange(1, K + 1) - np.repeat(b, n)
-    ex = ((anchors << frac_bits)[seg] + m * I[seg] + A[seg] * ((m * (m - 1)) >> 1)) >> frac_bits
-    return AxisSegments(heads, n.astype(np.int64), I, A, anchors, start_anchor, ex, ideal_ticks, dirs)
+    return AxisSegments(heads, n.astype(np.int64), I, A, anchors, start_anchor, dirs, (ideal_ticks, 0.0, 1.0),
+                        frac_bits)
+
+
+def compress_times(axis: int, times: np.ndarray, t0: float, clock_hz: float, dirs: np.ndarray,
+                   early_ticks: float, min_spacing: int, *, compiled: bool = True) -> AxisSegments:
+    """`compress_axis` of the ideal ticks (times - t0) · clock_hz, without making that array first.
+
+    The compiled route reads the ticks off the step times as it goes; the numpy
+    route (``compiled=False`` or no numba) makes them and calls compress_axis.
+    """
+    src = (np.ascontiguousarray(times, dtype=np.float64), float(t0), float(clock_hz))
+    if compiled and _kernels.HAVE_NUMBA and times.size:
+        segs = _compress_compiled(axis, src, dirs, early_ticks, min_spacing, FRAC_BITS, 1, 3.0, (0, 1))
+        if segs is not None:
+            return segs
+    return compress_axis(axis, (times - t0) * clock_hz, dirs, early_ticks, min_spacing, compiled=False)
+
+
+def _compress_compiled(axis, src, dirs, early_ticks, min_spacing, frac_bits, merge_rounds, est_gain, parities):
+    """`compress_axis` by the compiled kernel of the tick source ``src``; None where the numpy route must
+    decide (a refusal).
+
+    Scratch arrays are allocated but only their first entries are touched (fresh
+    pages cost more than the arithmetic here).
+    """
+    dr = np.ascontiguousarray(dirs, dtype=np.int8)
+    K = src[0].size
+    E = float(early_ticks)
+    run_end, ratio = np.empty(K, np.int64), np.empty(K)
+    nr = _kernels.chunk_levels(src, E, run_end, ratio)
+    with np.errstate(divide="ignore"):
+        root = np.cbrt(ratio[:nr])                 # numpy's cube root: the reference's chunks on any CPU
+    segs = np.empty((4, K), np.int64)
+    code, ns = _kernels.compress(src, dr, E, int(min_spacing), int(frac_bits), (run_end, root), float(est_gain),
+                                 int(merge_rounds), parities, segs)
+    if code != _kernels.OK:
+        return None
+    b, e, I, A = (segs[r, :ns].copy() for r in range(4))
+    start_anchor = -int(math.ceil(early_ticks))
+    v, t0, f = src
+    prev = (v[b - 1] - t0) * f
+    anchors = np.where(b > 0, (np.ceil(prev - early_ticks).astype(np.int64) + np.floor(prev).astype(np.int64)) // 2,
+                       start_anchor)
+    heads = (axis + np.where(dirs[b] < 0, HEAD_DIR_NEG, 0)).astype(np.int64)
+    heads[-1] |= HEAD_FINAL
+    return AxisSegments(heads, e - b, I, A, anchors, start_anchor, dirs, src, int(frac_bits))
 
 
 class SpacingError(Exception):
