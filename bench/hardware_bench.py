@@ -59,11 +59,13 @@ def config(name, robot):
     return BoardConfig.from_description(robot, **over)
 
 
-def time_plan(traj, cfg, robot, reps):
+def time_plan(traj, cfg, robot, reps, compiled=True):
+    """(median, best) wall time of ``plan`` (compiled kernels, or the numpy reference route)."""
+    plan(traj, cfg, clock_hz=10_000_000, robot=robot, compiled=compiled)    # kernels loaded, not timed
     ts = []
     for _ in range(reps):
         t0 = time.perf_counter()
-        plan(traj, cfg, clock_hz=10_000_000, robot=robot)
+        plan(traj, cfg, clock_hz=10_000_000, robot=robot, compiled=compiled)
         ts.append(time.perf_counter() - t0)
     return statistics.median(ts), min(ts)
 
@@ -109,6 +111,8 @@ def report(name, reps, out_dir=None):
     cfg = config(name, robot)
     med, best = time_plan(traj, cfg, None, reps)
     med_tau, _ = time_plan(traj, cfg, robot, max(3, reps // 3))
+    med_ref, _ = time_plan(traj, cfg, None, max(3, reps // 5), compiled=False)
+    med_ref_tau, _ = time_plan(traj, cfg, robot, 3, compiled=False)
     rep, pl, logs, errs, rates = run_emulated(name, robot, traj, cfg)
     e = np.concatenate(errs)
     base = baseline_bytes(pl)
@@ -131,12 +135,16 @@ def report(name, reps, out_dir=None):
         f"max late {e.max() * 1e6:.3f} µs, RMS {np.sqrt(np.mean(e ** 2)) * 1e6:.2f} µs",
         f"  planning (median of {reps}): {1e3 * med:.1f} ms = {dur / med:.0f}x real time "
         f"(best {dur / best:.0f}x); with the torque check {1e3 * med_tau:.1f} ms = {dur / med_tau:.0f}x",
+        f"  numpy reference route (same run): {1e3 * med_ref:.1f} ms = {dur / med_ref:.0f}x; with the torque "
+        f"check {1e3 * med_ref_tau:.1f} ms = {dur / med_ref_tau:.0f}x",
     ]
     if out_dir:
         _png(name, logs, errs, out_dir, rep.start_tick)
     return "\n".join(lines), dict(name=name, link=rep.link_utilisation, max_early_us=-e.min() * 1e6,
                                    rms_us=float(np.sqrt(np.mean(e ** 2)) * 1e6), plan_x_rt=dur / med,
-                                   plan_tau_x_rt=dur / med_tau, peak_hz=rates)
+                                   plan_tau_x_rt=dur / med_tau, peak_hz=rates, plan_ms=1e3 * med,
+                                   plan_tau_ms=1e3 * med_tau, ref_ms=1e3 * med_ref, ref_tau_ms=1e3 * med_ref_tau,
+                                   ref_x_rt=dur / med_ref, ref_tau_x_rt=dur / med_ref_tau)
 
 
 def _png(name, logs, errs, out_dir, start_tick):
@@ -307,9 +315,14 @@ def main(argv=None) -> int:
     for name in ("3rus", "3pus"):
         text, fig = report(name, args.reps, args.out)
         print(text)
-        plan_rep.add(f"planning, {name.upper()} fast circle", fig["plan_x_rt"], "× real time", aim=(">=", 100))
+        plan_rep.add(f"planning, {name.upper()} fast circle", fig["plan_x_rt"], "× real time", aim=(">=", 100),
+                     baseline=f"numpy reference route {fig['ref_x_rt']:.0f}× (same run)",
+                     note=f"{fig['plan_ms']:.1f} ms a plan (reference {fig['ref_ms']:.0f} ms)")
         plan_rep.add(f"planning with the torque check, {name.upper()} fast circle", fig["plan_tau_x_rt"],
-                     "× real time", aim=(">=", 50), baseline=f"without it {fig['plan_x_rt']:.0f}× (same run)")
+                     "× real time", aim=(">=", 50),
+                     baseline=f"numpy reference route {fig['ref_tau_x_rt']:.0f}×; without the check "
+                              f"{fig['plan_x_rt']:.0f}× (same run)",
+                     note=f"{fig['plan_tau_ms']:.1f} ms a plan (reference {fig['ref_tau_ms']:.0f} ms)")
     plan_rep.save()
     if not args.no_firmware:
         print("hardware: the ATmega2560 firmware in simavr (cycle-accurate)")

@@ -43,6 +43,7 @@ from .joint_trajectory import JointTrajectory
 from .link import ClockSync, Link, check_reply
 from .planner import Plan, plan
 from .protocol import Fault, Flag
+from .stepping import warm_kernels
 
 
 @dataclass(frozen=True)
@@ -365,6 +366,7 @@ class Board:
 
     # ------------------------------------------------------------ lifecycle
     def open(self) -> Identity:
+        warm_kernels()                    # compile the planner's kernels before the watchdog runs
         self.link = Link(self.port, self.baudrate, lost_timeout_s=self.lost_timeout_s)
         self.link.open()
         self.link.add_reply_listener(self._on_reply)

@@ -22,6 +22,8 @@ trajectory down uniformly by the smallest factor that fits (a
 from __future__ import annotations
 
 import math
+import queue
+import threading
 import warnings
 from dataclasses import dataclass
 
@@ -237,12 +239,21 @@ def plan(traj: JointTrajectory, config: BoardConfig, *, clock_hz: int, start_pos
                 f"trajectory starts at q{j + 1}={traj.q[0, j]:.6g} {config.unit} (step {int(want[j])}) "
                 f"but axis {j + 1} is at step {int(have[j])} "
                 f"(q={have[j] / spu[j]:.6g} {config.unit}): move there first")
+    f = clock_hz
+    E = config.max_early_s * f
+    min_sp = _min_spacing(config, clock_hz, min_spacing_ticks)
+    fast = compiled and HAVE_NUMBA
     for _attempt in range(4):
         coeffs = traj.coefficients()
-        ideal = tuple(ideal_steps(traj.t, coeffs[:, j], spu[j], traj.q[:, j], compiled=compiled)
-                      for j in range(3))
+        if fast:    # the axes on two threads (nogil kernels), the dynamic check beside them
+            axes, dyn = _axes_in_two_threads(traj, coeffs, spu, (E, min_sp, f),
+                                             lambda: _check_dynamic(traj, config, robot, max_rate_total))
+            ideal = tuple(_result(a[0]) for a in axes)
+        else:
+            ideal = tuple(ideal_steps(traj.t, coeffs[:, j], spu[j], traj.q[:, j], compiled=False)
+                          for j in range(3))
         _limits(traj, config, ideal, robot)
-        k, err = _check_dynamic(traj, config, robot, max_rate_total, compiled)
+        k, err = _result(dyn) if fast else _check_dynamic(traj, config, robot, max_rate_total, compiled=False)
         if err is None:
             k_sp, err = _spacing(traj, config, ideal, clock_hz, min_spacing_ticks, compiled)
             k = max(k, k_sp)
@@ -257,14 +268,12 @@ def plan(traj: JointTrajectory, config: BoardConfig, *, clock_hz: int, start_pos
                                         f"({err.reason} at joint {err.joint + 1})"), stacklevel=2)
     else:  # pragma: no cover - scaling converges in one or two rounds
         raise err
-    f = clock_hz
-    E = config.max_early_s * f
-    min_sp = _min_spacing(config, clock_hz, min_spacing_ticks)
     segs = []
     for j in range(3):
         try:
-            segs.append(compress_times(j, ideal[j].times, traj.t[0], f, ideal[j].dirs, E, min_sp[j],
-                                       compiled=compiled))
+            segs.append(_result(axes[j][1]) if fast else
+                        compress_times(j, ideal[j].times, traj.t[0], f, ideal[j].dirs, E, min_sp[j],
+                                       compiled=False))
         except SpacingError as exc:  # cannot happen after _spacing; kept as a typed refusal
             t = float(ideal[j].times[exc.step])
             raise StepRateError("steps closer than the pulse limit", t=t, joint=j,
@@ -274,6 +283,59 @@ def plan(traj: JointTrajectory, config: BoardConfig, *, clock_hz: int, start_pos
         assert ideal[j].net_steps == int(end[j] - want[j]), "net steps differ from the rounded target"
     return Plan(traj, k_total, int(clock_hz), config.max_early_s, ideal, tuple(segs),
                 tuple(int(v) for v in want), tuple(int(v) for v in end))
+
+
+def _result(r):
+    """The value of an (ok, value-or-exception) pair, raising the exception here."""
+    ok, v = r
+    if not ok:
+        raise v
+    return v
+
+
+def _axes_in_two_threads(traj, coeffs, spu, seg_args, beside):
+    """Ideal steps and (speculatively) segments of the three axes on this thread and one more.
+
+    Returns ([(ideal, segments) per axis], beside()), each an (ok, value-or-exception)
+    pair.  The kernels release the GIL; ``beside`` (the dynamic check) runs on this
+    thread first.  Everything is computed before any check is applied: plan()
+    raises the refusals in the reference's order (limits, dynamics, spacing; axis by
+    axis), and a refused attempt discards the segments.
+    """
+    E, min_sp, f = seg_args
+    out = [None, None, None]
+    todo = queue.SimpleQueue()
+    for j in range(3):
+        todo.put(j)
+
+    def axis(j):
+        try:
+            ist = (True, ideal_steps(traj.t, coeffs[:, j], spu[j], traj.q[:, j]))
+        except Exception as exc:                # re-raised by plan() in the reference's order
+            return (False, exc), (False, exc)
+        try:
+            return ist, (True, compress_times(j, ist[1].times, traj.t[0], f, ist[1].dirs, E, min_sp[j]))
+        except Exception as exc:
+            return ist, (False, exc)
+
+    def drain():
+        while True:
+            try:
+                j = todo.get_nowait()
+            except queue.Empty:
+                return
+            out[j] = axis(j)
+
+    worker = threading.Thread(target=drain, name="plan-axes", daemon=True)
+    worker.start()
+    try:
+        got = (True, beside())
+    except Exception as exc:                    # e.g. the core's IK refusing a pose: after the limits
+        got = (False, exc)
+    finally:
+        drain()
+        worker.join()
+    return out, got
 
 
 def _min_spacing(config, clock_hz, override):

@@ -535,6 +535,24 @@ def _compress_compiled(axis, src, dirs, early_ticks, min_spacing, frac_bits, mer
     return AxisSegments(heads, e - b, I, A, anchors, start_anchor, dirs, src, int(frac_bits))
 
 
+def warm_kernels() -> None:
+    """Compile (or load from numba's cache) the planner's kernels now, on a ten-step ramp.
+
+    A first plan otherwise does it, holding the interpreter for the while: the
+    Board calls this before its link (and the board's watchdog) starts.
+    """
+    if not _kernels.HAVE_NUMBA:
+        return
+    t = np.array([0.0, 0.5, 1.0])
+    q = np.array([0.0, 0.25, 0.5])
+    coeffs = np.zeros((2, 6))
+    coeffs[:, 0], coeffs[:, 1] = q[:-1], np.diff(q)
+    ist = ideal_steps(t, coeffs, 20.0, q)
+    segs = compress_times(0, ist.times, 0.0, 1e6, ist.dirs, 25.0, 4)
+    _kernels.min_gap(ist.times, 1e6)
+    assert segs.exec_ticks.size == ist.times.size == 10
+
+
 class SpacingError(Exception):
     """Two ideal steps closer than the pulse limit allows (raised to the planner)."""
 
