@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import signal
 import sys
 import warnings
 
 import numpy as np
 
+from delta_core.cli.common import finite as _finite
+from delta_core.cli.common import positive as _pos
 from delta_core.errors import DeltaError
 
 MIN_BAUD, MAX_BAUD = 300, 4_000_000     # what a USB serial adapter can be asked for
@@ -35,22 +36,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _prob(s):
-    try:
-        v = float(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{s}' is not a number") from None
+    v = _finite(s)
     if not 0.0 <= v < 1.0:
         raise argparse.ArgumentTypeError(f"{v} is not a probability in [0, 1)")
-    return v
-
-
-def _pos(s):
-    try:
-        v = float(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{s}' is not a number") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"{v} must be a positive number")
     return v
 
 
@@ -85,16 +73,6 @@ def _seed(s):
         raise argparse.ArgumentTypeError(f"'{s}' is not a whole number") from None
     if not 0 <= v < 2 ** 63:
         raise argparse.ArgumentTypeError(f"{v} is outside 0..2^63-1")
-    return v
-
-
-def _finite(s):
-    try:
-        v = float(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{s}' is not a number") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"{v} must be finite")
     return v
 
 

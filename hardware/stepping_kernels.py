@@ -1,15 +1,16 @@
-"""Compiled single-pass kernels of hardware/stepping.py (numba): the same arithmetic, step by step.
+"""Compiled kernels of hardware/stepping.py (numba): the same arithmetic, a step at a time.
 
 ``stepping.py``'s numpy route is the reference definition; these kernels do
 the identical IEEE operations in the identical order (no fast-math, so no
-reassociation or fused multiply-add), one step at a time instead of one
-array at a time, and stop verifying a candidate segment at its first
-misplaced step.  Results are equal to the reference exactly (segments,
-intervals, adds, ticks and step times bit for bit: tests/hardware/
-test_hw_planner_compiled.py).  Whatever the kernels do not decide — the
-rare near-reversal crossings that need the bracketed Newton iteration, a
-segment that cannot keep the pulse spacing — they hand back to the numpy
-route, so every refusal is the reference's own.
+reassociation or fused multiply-add), one step or one candidate segment at a
+time instead of one array at a time, and stop verifying a candidate at its
+first misplaced step.  Results equal the reference's exactly (step times,
+segments and ticks bit for bit: tests/hardware/test_hw_planner_compiled.py).
+The steps whose single Newton step does not settle take the reference's
+bracketed iteration with its own round schedule (`newton`); a segment that
+cannot keep the pulse spacing is handed back to the numpy route, which
+raises the refusal.  All kernels release the GIL (the planner runs the axes
+on two threads).
 """
 from __future__ import annotations
 
