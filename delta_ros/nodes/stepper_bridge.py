@@ -72,8 +72,8 @@ def build_config(v) -> BridgeConfig:
                         float(v["watchdog_s"]))
 
 
-def warm_up_planner(cfg: BridgeConfig) -> None:
-    """Plan one short move at home with the port still closed.
+def warm_up_planner(desc) -> None:
+    """Plan one short move of robot ``desc`` at home, with the port still closed.
 
     The first plan of a process loads the compiled torque check (on a cold cache: compiles it,
     a minute on a loaded machine), holding the GIL for up to ~0.6 s at a time.  Paid during a
@@ -82,10 +82,10 @@ def warm_up_planner(cfg: BridgeConfig) -> None:
     """
     from delta_core.kinematics import inverse_kinematics
     from hardware import BoardConfig, JointTrajectory as HwTrajectory, plan
-    q = inverse_kinematics(cfg.desc, np.asarray(cfg.desc.home, float)).q
+    q = inverse_kinematics(desc, np.asarray(desc.home, float)).q
     try:
-        plan(HwTrajectory.min_jerk(q, q + 1e-3, 0.1), BoardConfig.from_description(cfg.desc),
-             clock_hz=10_000_000, robot=cfg.desc)
+        plan(HwTrajectory.min_jerk(q, q + 1e-3, 0.1), BoardConfig.from_description(desc),
+             clock_hz=10_000_000, robot=desc)
     except DeltaError:
         pass                  # a refusal still went through every check (and compiled them)
 
@@ -313,7 +313,7 @@ class StepperBridgeNode(LifecycleNode):
                                     "emulator pty is needed)")
             return TransitionCallbackReturn.FAILURE
         try:
-            warm_up_planner(self.cfg)           # both before the port opens: they stall
+            warm_up_planner(self.cfg.desc)      # both before the port opens: they stall
             freeze_heap()
             self.worker = _BoardWorker(self.cfg, self.get_logger())
             ident = self.worker.call(self.worker.configure)

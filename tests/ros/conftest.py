@@ -81,3 +81,21 @@ def spinner(ros_context):
         yield sp
     finally:
         sp.close()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def planner_kernels_compiled():
+    """Load the hardware planner's compiled kernels once per worker, before any test's timed wait.
+
+    The bridge's configure runs them first; on a cold numba cache (a clean clone, or a kernel
+    just edited) that is a compile of up to a minute on a loaded machine, which no transition
+    or topic wait should have to cover.  The examples' child processes then load them from the
+    cache this leaves."""
+    try:
+        from delta_core import load_robot
+        from delta_ros.nodes.stepper_bridge import warm_up_planner
+        from hardware.stepping import warm_kernels
+    except ImportError:           # no hardware package: no bridge tests either
+        return
+    warm_kernels()
+    warm_up_planner(load_robot("3rus"))
