@@ -295,9 +295,15 @@ class Pipeline:
         end = time.monotonic() + timeout
         while not (result := predicate()):
             if time.monotonic() > end:
-                raise RunError(f"timed out after {timeout:g} s waiting for {what}")
+                logged = self.child_problems()
+                raise RunError(f"timed out after {timeout:g} s waiting for {what}"
+                               + (f" (the child nodes logged: {logged})" if logged else ""))
             self.spin_once()
         return result
+
+    def child_problems(self) -> str:
+        """The last warning/error lines the child-process nodes logged ('' if none or no children)."""
+        return self.children.problems() if self.children is not None else ""
 
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds

@@ -34,6 +34,8 @@ with delta_ros.Pipeline(mode="emulated", robot="3rus", nodes=("stepper_bridge",)
     for step in ("configure", "activate"):
         ok = p.transition("stepper_bridge", step)
         states.append((step, ok, p.lifecycle_state("stepper_bridge")))
+        if not ok:                  # say why (the bridge's log) instead of waiting on
+            sys.exit(f"{step} refused ({states[-1][2]}): {p.child_problems() or 'see the bridge log'}")
     p.wait_for(lambda: p.joint_states("stepper/joint_states") is not None, 30.0, "the bridge's joint states")
     p.publish_positions(q_target)
     p.wait_for(lambda: np.abs(np.array(p.joint_states("stepper/joint_states").position[:3]) - q_target).max()

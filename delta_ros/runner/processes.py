@@ -73,6 +73,18 @@ class Children:
                 raise RunError(f"node {name} exited with status {p.returncode}: "
                                f"{tail[0] if tail else 'no output'}")
 
+    def problems(self, lines: int = 3) -> str:
+        """The last warning/error lines each child logged ('' if none): what a timed-out wait
+        reports, since the logs go with the run's temporary folder."""
+        out = []
+        for name, (_, log) in self.procs.items():
+            log.flush()
+            text = (self.tmp / f"{name}.log").read_text(errors="replace").splitlines()
+            bad = [ln.strip() for ln in text if "[ERROR]" in ln or "[WARN]" in ln or "Error" in ln][-lines:]
+            if bad:
+                out.append(f"{name}: " + " | ".join(bad))
+        return "; ".join(out)
+
     def stop(self) -> None:
         for p, _ in self.procs.values():
             if p.poll() is None:

@@ -137,3 +137,14 @@ def test_a_node_runs_alone_with_ros_arguments(spinner, ros_context):
     finally:
         proc.send_signal(2)                    # SIGINT: a clean rclpy shutdown
         assert proc.wait(timeout=10) == 0
+
+
+def test_a_timed_out_wait_says_what_the_child_nodes_logged(ros_domain):
+    # the child's log goes with the run's temporary folder: the RunError must carry its errors
+    import delta_ros
+    from delta_ros.runner import RunError
+    with delta_ros.Pipeline(mode="hardware", port="/dev/no-such-board", nodes=("stepper_bridge",)) as p:
+        p.wait_for(p.child_problems, 60.0, "the bridge's configure to fail")
+        with pytest.raises(RunError, match=r"timed out after 0.1 s waiting for nothing \(the child nodes "
+                           r"logged: stepper_bridge: .*no-such-board"):
+            p.wait_for(lambda: False, 0.1, "nothing")
