@@ -1,4 +1,4 @@
-"""ROS benchmark (issue 4): the node suite's loop speed and real-time behaviour.
+"""ROS benchmark (issues 4, 11): the node suite's loop speed and real-time behaviour.
 
 Measured in one run on this machine, each against a baseline of the same run:
 
@@ -16,7 +16,12 @@ Measured in one run on this machine, each against a baseline of the same run:
 
     python -m bench.ros_bench [--wall-seconds 30] [--sim-seconds 2] [--out DIR]
 
-Writes DIR/ros_bench.json and DIR/ros_bench_latency.png.
+Writes DIR/ros_bench.json and DIR/ros_bench_latency.png, and its figures (with
+the aims of issue 11) into the section "ros" of ``$BENCH_OUT/results.json``
+(bench.results), which ``python -m bench.render`` puts into docs/benchmarks.md.
+The ping-pong baseline runs on rclpy's default SingleThreadedExecutor (the
+one-process pipeline runs on its EventsExecutor, see delta_ros/runner/executor.py;
+a ping-pong on that executor is reported next to it).
 """
 from __future__ import annotations
 
@@ -39,14 +44,19 @@ def _ctx(domain: int):
     return ctx
 
 
-def _pingpong_nodes(ctx, seconds: float, echo_in_process: bool) -> float:
-    """Round trips per second between a pinger and an echo node."""
+def _pingpong_nodes(ctx, seconds: float, echo_in_process: bool, events: bool = False) -> float:
+    """Round trips per second between a pinger and an echo node (rclpy's SingleThreadedExecutor,
+    or with ``events`` its EventsExecutor, which the pipeline uses)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Float64MultiArray
     from delta_ros.qos import control_qos
 
-    ex = SingleThreadedExecutor(context=ctx)
+    if events:
+        from delta_ros.runner.executor import events_executor_class
+        ex = events_executor_class()(context=ctx)
+    else:
+        ex = SingleThreadedExecutor(context=ctx)
     a = rclpy.create_node("bench_ping", context=ctx)
     ex.add_node(a)
     nodes = [a]
@@ -93,7 +103,8 @@ def _pingpong_nodes(ctx, seconds: float, echo_in_process: bool) -> float:
         for n in nodes:
             ex.remove_node(n)
             n.destroy_node()
-        ex.shutdown()
+        if not events:
+            ex.shutdown()
 
 
 def _echo_main() -> int:
@@ -195,6 +206,12 @@ def main(argv=None) -> int:
         pp2 = _pingpong_nodes(ctx, a.pingpong_seconds, False)
         print(f"    {pp2:8.0f} round trips/s", flush=True)
         out.update(pingpong_one_process_hz=pp1, pingpong_two_processes_hz=pp2)
+        from delta_ros.runner.executor import events_executor_class
+        if events_executor_class() is not None:
+            print("  ping-pong, one process, on rclpy's EventsExecutor ...", flush=True)
+            pp1e = _pingpong_nodes(ctx, a.pingpong_seconds, True, events=True)
+            print(f"    {pp1e:8.0f} round trips/s", flush=True)
+            out["pingpong_one_process_events_hz"] = pp1e
 
         print(f"  core closed loop without ROS ({a.sim_seconds:g} s at 1 kHz) ...", flush=True)
         core_hz, core = _core_rate(a.robot, a.sim_seconds, 1000.0)
@@ -230,6 +247,10 @@ def main(argv=None) -> int:
               f"{100 * probe['frozen_fraction_500hz']:.2f} % at 500 Hz, "
               f"{100 * probe['frozen_fraction_1000hz']:.2f} % at 1 kHz (a floor for missed cycles)",
               flush=True)
+        from delta_ros.runner.executor import RealtimePriority
+        rt = RealtimePriority()          # can this user's wall-clock loop get SCHED_FIFO?
+        out["realtime_priority"] = rt.granted
+        rt.restore()
         lat = {}
         for rate in (500.0, 1000.0):
             print(f"  wall clock {rate:g} Hz for {a.wall_seconds:g} s ...", flush=True)
@@ -252,6 +273,7 @@ def main(argv=None) -> int:
         rclpy.try_shutdown(context=ctx)
         if lease is not None:
             lease.release()
+    report(out, a).save()
     d = Path(a.out)
     d.mkdir(parents=True, exist_ok=True)
     (d / "ros_bench.json").write_text(json.dumps(out, indent=2))
@@ -262,6 +284,44 @@ def main(argv=None) -> int:
     except Exception as exc:          # a plot must not lose the figures above
         print(f"  (no plot: {exc})")
     return 0
+
+
+AIM_SIM_RATIO = 0.5          # sim-clock pipeline ÷ bare ping-pong (issue 11)
+AIM_ABOVE_FLOOR = {500: 0.5, 1000: 1.0}     # missed-cycle points above the stall floor
+AIM_P99_MS = 0.5             # state → command at 1 kHz
+
+
+def report(out: dict, a):
+    """The figures of this run as a bench.results.Report (rendered into docs/benchmarks.md)."""
+    from .results import Report
+    rep = Report("ros", f"ROS 2 loop ({out['robot']}, PD on model 1, reference circle)")
+    pp1, pp2 = out["pingpong_one_process_hz"], out["pingpong_two_processes_hz"]
+    ev = out.get("pingpong_one_process_events_hz")
+    base = (f"bare rclpy ping-pong {pp1:.0f} round trips/s (SingleThreadedExecutor)"
+            + (f"; on the EventsExecutor {ev:.0f}/s" if ev else ""))
+    one, procs = out["pipeline_one_process"], out["pipeline_processes"]
+    rep.add("sim-clock pipeline, one process: cycles per second ÷ ping-pong", one["ratio_to_pingpong"], "×",
+            aim=(">=", AIM_SIM_RATIO), baseline=base,
+            note=f"{one['cycles_per_s']:.0f} cycles/s, |ROS − core| {one['max_gap_to_core_m']:.1e} m")
+    rep.add("sim-clock pipeline, each node in its own process ÷ two-process ping-pong",
+            procs["ratio_to_pingpong"], "×", baseline=f"two-process ping-pong {pp2:.0f} round trips/s",
+            note=f"{procs['cycles_per_s']:.0f} cycles/s")
+    probe = out["stall_probe"]
+    rt = "SCHED_FIFO" if out.get("realtime_priority") else "a normal thread (no real-time permission)"
+    for rate in (500, 1000):
+        w = out[f"wall_{rate}hz"]
+        floor = 100 * probe[f"frozen_fraction_{rate}hz"]
+        limit = floor + AIM_ABOVE_FLOOR[rate]
+        pct = 100 * w["missed_fraction"]
+        rep.add(f"wall clock {rate} Hz, {a.wall_seconds:g} s: missed cycles", pct, "%",
+                aim=f"<= floor + {AIM_ABOVE_FLOOR[rate]:g} = {limit:.2f}", met=pct <= limit,
+                baseline=f"stall floor {floor:.2f} % (a bare Python busy loop, longest freeze "
+                         f"{probe['longest_gap_ms']:.0f} ms)",
+                note=f"{w['missed_cycles']}/{w['cycles']}; loop on {rt}")
+        rep.add(f"wall clock {rate} Hz: latency state → command, p50", w["latency_p50_ms"], "ms")
+        rep.add(f"wall clock {rate} Hz: latency state → command, p99", w["latency_p99_ms"], "ms",
+                aim=("<=", AIM_P99_MS) if rate == 1000 else None, baseline=f"period {1000 / rate:g} ms")
+    return rep
 
 
 def _plot(out: dict, path: Path) -> None:

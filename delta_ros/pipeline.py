@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .runner.executor import HotColdExecutor
+from .runner.executor import HotColdExecutor, make_executor
 from .runner.options import RunError, RunOptions
 from .runner.plan import node_names, node_parameters, qualified, ros_args
 from .runner.processes import Children, EmulatorProcess
@@ -141,7 +141,7 @@ class Pipeline:
         if self._given_context is None:
             rclpy.init(context=self.context, args=[])
         self._tmp = tempfile.TemporaryDirectory(prefix="delta_ros_run_")
-        self._executor = HotColdExecutor(self.context)
+        self._executor = make_executor(self.context)
         ns = ros_args(opts, "monitor")
         self.monitor = Monitor(context=self.context, sim_clock=opts.clock == "sim",
                                cli_args=["--ros-args", *ns] if ns else None)
@@ -214,7 +214,8 @@ class Pipeline:
             if wait_for_trajectory and "controller" in self.in_process:
                 self.wait_for(lambda: bool(self.in_process["controller"]._segments), 30.0,
                               "the controller to take the trajectory")
-            self._add("simulator")
+            # wall clock: the executor's loop ticks the plant on time (when it can)
+            self._executor.set_ticker(self._add("simulator"))
             return
         if "controller" in self.nodes:
             self.wait_for(lambda: m.count_subscribers("joint_states") >= 1

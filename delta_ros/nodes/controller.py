@@ -17,6 +17,7 @@ position = q − qᵈ, velocity = q̇ − q̇ᵈ, effort = the command.
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -107,6 +108,9 @@ class ControllerNode(Node):
     def __init__(self, node_name: str = NAME, **kwargs):
         super().__init__(node_name, **kwargs)
         self.cfg: ControllerConfig | None = None
+        self._state_names = None         # the joint_states layout last seen, and its indices
+        self._state_idx = None
+        self._cmd = Float64MultiArray()
         self.refusals = Refusals(self)
         self.cycles = 0
         self.errors = 0
@@ -144,6 +148,7 @@ class ControllerNode(Node):
         changed_robot = self.cfg is not None and cfg.desc != self.cfg.desc
         self.cfg = cfg
         self._names = cfg.desc.joint_names
+        self._state_names = None
         if changed_robot:
             self._reset_state()
 
@@ -225,7 +230,10 @@ class ControllerNode(Node):
     # -- control ---------------------------------------------------------------------
     def _on_state(self, msg: JointState) -> None:
         try:
-            idx = joint_indices(msg.name, self._names, "name")
+            if msg.name != self._state_names:        # checked once per layout, not per message
+                self._state_idx = joint_indices(msg.name, self._names, "name")
+                self._state_names = list(msg.name)
+            idx = self._state_idx
             n = len(msg.name)
             pos = float_array(msg.position, n, "position")
             vel = float_array(msg.velocity, n, "velocity")
@@ -234,7 +242,7 @@ class ControllerNode(Node):
             if t_ns == 0 and self._t0_ns is None and not self.get_parameter("use_sim_time").value:
                 raise MessageError("header.stamp", "is zero (unset); if a simulator publishes /clock "
                                    "(clock:=sim), run this node with -p use_sim_time:=true", "stamp")
-            now_ns = self.get_clock().now().nanoseconds
+            now_ns = self._clock_ns()
             check_age(t_ns, now_ns, self.cfg.max_state_age_s)
             if self.cfg.max_future_s > 0 and (t_ns - now_ns) * 1e-9 > self.cfg.max_future_s:
                 # refused alone: _last_ns keeps the last good stamp, so later good states pass
@@ -251,6 +259,12 @@ class ControllerNode(Node):
             return                       # a re-sent state already answered
         self._pending = (t_ns, q, dq)
         self._answer()
+
+    def _clock_ns(self) -> int:
+        """The node clock now (system time read directly unless ROS time is active: rclpy's
+        clock.now() builds a Time object on every call)."""
+        clock = self.get_clock()
+        return clock.now().nanoseconds if clock.ros_time_is_active else time.time_ns()
 
     def _answer(self) -> None:
         t_ns, q, dq = self._pending
@@ -274,11 +288,19 @@ class ControllerNode(Node):
         self._pending = None
         self._last_ns = t_ns
         self.cycles += 1
-        cmd = Float64MultiArray()
+        cmd = self._cmd                  # reused: publish serializes it at once
         cmd.data = tau.tolist()
         self.effort_pub.publish(cmd)
-        err = JointState(name=list(self._names), position=(q - qd).tolist(),
-                         velocity=(dq - dqd).tolist(), effort=cmd.data)
+        # the command is out; the rest is for observers and may wait until the executor has
+        # dispatched what the command triggered (the plant's step), off the critical path
+        ex = self.executor
+        if ex is not None:
+            ex.create_task(self._publish_error, t_ns, q - qd, dq - dqd, cmd.data)
+        else:
+            self._publish_error(t_ns, q - qd, dq - dqd, cmd.data)
+
+    def _publish_error(self, t_ns: int, e, de, tau) -> None:
+        err = JointState(name=list(self._names), position=e.tolist(), velocity=de.tolist(), effort=tau)
         err.header.stamp = time_msg(t_ns)
         self.error_pub.publish(err)
 

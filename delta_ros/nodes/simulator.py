@@ -39,6 +39,7 @@ for every node of that robot (the simulator publishes on it, the others'
 from __future__ import annotations
 
 import time
+from array import array
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,6 +131,7 @@ class SimulatorNode(Node):
         self.refusals = Refusals(self)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = None
+        self._external_ticks = False    # wall clock: ticked by the caller's loop (see tick_externally)
         self.running = False
         self.done = False
         self.params = ParameterSet(self, [
@@ -169,16 +171,17 @@ class SimulatorNode(Node):
                                                event_callbacks=hot_pub_events())
         self.pose_pub = self.create_publisher(PoseStamped, "platform_pose", control_qos(),
                                               event_callbacks=hot_pub_events())
+        self._js = JointState(name=self._names)
+        self._pose = PoseStamped()        # reused: only the stamp and the position change
+        self._pose.header.frame_id = FRAME
+        self._pose.pose.orientation.w = 1.0
         self.marker_pub = self.create_publisher(MarkerArray, "robot_markers", 10)
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", control_qos(),
                                                event_callbacks=hot_pub_events())
         self.diag_pub = self.create_publisher(DiagnosticArray, dg.TOPIC, 10)
-        self.create_subscription(Float64MultiArray, "effort_commands", self._on_command, control_qos(),
-                                 event_callbacks=hot_sub_events())
+        self._cmd_sub = self.create_subscription(Float64MultiArray, "effort_commands", self._on_command,
+                                                 control_qos(), event_callbacks=hot_sub_events())
         self._ident_sub = None        # tracking_error, in wall mode only (see start)
-        # a tick only marks the step due; the step runs from this guard condition, i.e. after
-        # the commands that are already waiting (rclpy runs a node's timers before its subscriptions)
-        self._step_guard = self.create_guard_condition(self._on_step_due)
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
@@ -216,7 +219,6 @@ class SimulatorNode(Node):
         self.braked = True             # no integration until a controller's first command
         self._last_command_wall = None
         self._tau_values = None        # the applied command's values (None: no command yet)
-        self._tick_due = False
         self._last_clock_ns = None
         self._last_marker = -1e9
         self.last_error = ""
@@ -235,7 +237,8 @@ class SimulatorNode(Node):
             # the schedule starts at the first tick the executor runs (not at construction,
             # which may be long before anything spins): state 0 goes out then
             self._wall_origin_ns = None
-            self._timer = self.create_timer(self.cfg.period_ns * 1e-9, self._on_tick, clock=self._steady)
+            if not self._external_ticks:
+                self._timer = self.create_timer(self.cfg.period_ns * 1e-9, self._on_tick, clock=self._steady)
         else:
             self._resend_timer = self.create_timer(self.cfg.resend_period_s, self._on_resend,
                                                    clock=self._steady)
@@ -353,14 +356,52 @@ class SimulatorNode(Node):
         # lateness against the ideal time of tick k+1 on the steady schedule
         now = time.perf_counter()
         self.tick_lateness_s.append(now - (self._t_start + (self.k + 1) * self.cfg.period_ns * 1e-9))
-        if not self.done:
-            self._tick_due = True
-            self._step_guard.trigger()
+        if not self.done and self.running:
+            self._take_waiting_commands()
+            self._step_due()
 
-    def _on_step_due(self) -> None:
-        if not self._tick_due or self.done or not self.running:
-            return
-        self._tick_due = False
+    # -- an external tick source ------------------------------------------------------
+    def tick_externally(self) -> bool:
+        """Wall clock: no rclpy timer; the caller runs ``tick()`` at ``next_tick_at()``.
+
+        For a loop that owns its thread (the runner's executor): a timer is one more event
+        behind whatever the executor is dispatching, while the caller can sleep to the
+        deadline precisely.  False (nothing changed) on the sim clock.
+        """
+        if self.cfg.clock != "wall":
+            return False
+        self._external_ticks = True
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        return True
+
+    def next_tick_at(self) -> float | None:
+        """time.perf_counter() of the next tick on the steady schedule (None: nothing to tick)."""
+        if not (self._external_ticks and self.running and not self.done and self.cfg.clock == "wall"):
+            return None
+        if self._wall_origin_ns is None:
+            return 0.0                  # the first tick: now
+        return self._t_start + (self.k + 1) * self.cfg.period_ns * 1e-9
+
+    def tick(self) -> None:
+        """One tick of the wall clock (what the timer runs)."""
+        self._on_tick()
+
+    def _take_waiting_commands(self) -> None:
+        """Apply the commands already delivered before stepping.
+
+        A wait-set executor runs a node's timers before its subscriptions, so a command that
+        arrived in the same wait as the tick would otherwise be applied one period late (a
+        missed cycle).  (The events executor dispatches in arrival order; this takes nothing
+        then.  Its later event for a message taken here finds none, which it allows.)
+        """
+        sub = self._cmd_sub
+        with sub.handle:
+            while (got := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                self._on_command(got[0])
+
+    def _step_due(self) -> None:
         # real time does not wait for a late computer: the robot moves on under the held
         # command for every period that has passed (each extra one a missed cycle)
         now = time.perf_counter()
@@ -403,15 +444,11 @@ class SimulatorNode(Node):
                     or t - self._last_clock_ns >= cfg.clock_period_ns):
                 self._last_clock_ns = t
                 self.clock_pub.publish(ClockMsg(clock=stamp))
-        js = JointState(name=self._names, position=s[:9].tolist(), velocity=ds[:9].tolist(),
-                        effort=self.tau.tolist() + [0.0] * 6)
+        js = self._js                    # reused; float64 arrays are taken without per-value checks
+        js.position = array("d", s[:9])
+        js.velocity = array("d", ds[:9])
+        js.effort = array("d", (*self.tau, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
         js.header.stamp = stamp
-        pose = PoseStamped()
-        pose.header.stamp = stamp
-        pose.header.frame_id = FRAME
-        pose.pose.position = Point(x=float(s[9]), y=float(s[10]), z=float(s[11]))
-        pose.pose.orientation.w = 1.0
-        self.pose_pub.publish(pose)
         if cfg.clock == "sim" and not self.done:
             self.waiting = True
         self._got_command = False
@@ -419,6 +456,11 @@ class SimulatorNode(Node):
         if cfg.clock == "wall":
             self.timing.state_published(self.t_ns, self._pub_wall)
         self.state_pub.publish(js)
+        # the pose only feeds observers: after the state, off the controller's critical path
+        pose = self._pose
+        pose.header.stamp = stamp
+        pose.pose.position = Point(x=float(s[9]), y=float(s[10]), z=float(s[11]))
+        self.pose_pub.publish(pose)
         if cfg.marker_period_s and self._pub_wall - self._last_marker >= cfg.marker_period_s:
             self._last_marker = self._pub_wall
             self.marker_pub.publish(self.markers(q, s[9:12], stamp))

@@ -41,8 +41,16 @@ def test_child_processes_run_the_same_deterministic_pipeline(ros_context):
     assert np.array_equal(one.t, many.t) and np.array_equal(one.P, many.P)
 
 
-@pytest.mark.xfail(strict=False, reason="open: with the suite's other worker busy, 76 % of the 500 Hz wall-clock "
-                   "cycles were missed in one of two clean-clone runs (passed in the other)")
+def test_the_wait_set_executor_fallback_runs_the_same_pipeline(ros_context, monkeypatch):
+    # an rclpy without EventsExecutor spins the pipeline on two SingleThreadedExecutors
+    kw = dict(mode="sim", robot="3rus", duration_s=0.3, t_from_s=0.1, status=False)
+    events = run(RunOptions(**kw), context=ros_context)
+    monkeypatch.setenv("DELTA_ROS_EXECUTOR", "waitset")
+    waitset = run(RunOptions(**kw), context=ros_context)
+    assert waitset.summary["cycles"] == events.summary["cycles"] == 300
+    assert np.array_equal(events.t, waitset.t) and np.array_equal(events.P, waitset.P)
+
+
 def test_wall_clock_run_of_5_s_at_500_hz(ros_context):
     s = run(RunOptions(mode="sim", robot="3rus", clock="wall", rate_hz=500.0, duration_s=5.0,
                        status=False), context=ros_context).summary
