@@ -290,17 +290,9 @@ class ControllerNode(Node):
         self.cycles += 1
         cmd = self._cmd                  # reused: publish serializes it at once
         cmd.data = tau.tolist()
-        self.effort_pub.publish(cmd)
-        # the command is out; the rest is for observers and may wait until the executor has
-        # dispatched what the command triggered (the plant's step), off the critical path
-        ex = self.executor
-        if ex is not None:
-            ex.create_task(self._publish_error, t_ns, q - qd, dq - dqd, cmd.data)
-        else:
-            self._publish_error(t_ns, q - qd, dq - dqd, cmd.data)
-
-    def _publish_error(self, t_ns: int, e, de, tau) -> None:
-        err = JointState(name=list(self._names), position=e.tolist(), velocity=de.tolist(), effort=tau)
+        self.effort_pub.publish(cmd)     # the command first: the plant waits for it, observers do not
+        err = JointState(name=list(self._names), position=(q - qd).tolist(),
+                         velocity=(dq - dqd).tolist(), effort=cmd.data)
         err.header.stamp = time_msg(t_ns)
         self.error_pub.publish(err)
 
