@@ -226,10 +226,16 @@ def main(argv=None) -> int:
             k = np.rint(r.t * 1000.0).astype(int)
             ok = (k >= 0) & (k < len(core.x))
             gap = float(np.linalg.norm(r.P[ok] - core.x[k[ok]], axis=1).max()) if ok.any() else None
-            base = pp2 if procs else pp1
+            # the baseline brackets the pipeline: the ping-pong again right after it, and the
+            # mean of both (on a shared machine the load changes within seconds)
+            again = _pingpong_nodes(ctx, a.pingpong_seconds, not procs)
+            base = 0.5 * ((pp2 if procs else pp1) + again)
+            print(f"    (ping-pong again right after: {again:.0f} round trips/s; baseline {base:.0f})",
+                  flush=True)
             key = "processes" if procs else "one_process"
             ros_cost_us = (1.0 / s["loop_rate_hz"] - 1.0 / core_hz) * 1e6
             out[f"pipeline_{key}"] = dict(cycles_per_s=s["loop_rate_hz"], cycles=s["cycles"],
+                                          pingpong_after_hz=again, baseline_hz=base,
                                           ratio_to_pingpong=s["loop_rate_hz"] / base,
                                           ratio_to_core=s["loop_rate_hz"] / core_hz,
                                           ros_cost_per_cycle_us=ros_cost_us,
@@ -297,14 +303,16 @@ def report(out: dict, a):
     rep = Report("ros", f"ROS 2 loop ({out['robot']}, PD on model 1, reference circle)")
     pp1, pp2 = out["pingpong_one_process_hz"], out["pingpong_two_processes_hz"]
     ev = out.get("pingpong_one_process_events_hz")
-    base = (f"bare rclpy ping-pong {pp1:.0f} round trips/s (SingleThreadedExecutor)"
-            + (f"; on the EventsExecutor {ev:.0f}/s" if ev else ""))
     one, procs = out["pipeline_one_process"], out["pipeline_processes"]
+    base = (f"bare rclpy ping-pong {one['baseline_hz']:.0f} round trips/s (SingleThreadedExecutor; "
+            f"mean of {pp1:.0f} before and {one['pingpong_after_hz']:.0f} after)"
+            + (f"; on the EventsExecutor {ev:.0f}/s" if ev else ""))
     rep.add("sim-clock pipeline, one process: cycles per second ÷ ping-pong", one["ratio_to_pingpong"], "×",
             aim=(">=", AIM_SIM_RATIO), baseline=base,
             note=f"{one['cycles_per_s']:.0f} cycles/s, |ROS − core| {one['max_gap_to_core_m']:.1e} m")
     rep.add("sim-clock pipeline, each node in its own process ÷ two-process ping-pong",
-            procs["ratio_to_pingpong"], "×", baseline=f"two-process ping-pong {pp2:.0f} round trips/s",
+            procs["ratio_to_pingpong"], "×", baseline=f"two-process ping-pong {procs['baseline_hz']:.0f} "
+            f"round trips/s (mean of {pp2:.0f} before and {procs['pingpong_after_hz']:.0f} after)",
             note=f"{procs['cycles_per_s']:.0f} cycles/s")
     probe = out["stall_probe"]
     rt = "SCHED_FIFO" if out.get("realtime_priority") else "a normal thread (no real-time permission)"

@@ -54,6 +54,8 @@ def joint_indices(names, expected, field: str = "name", exact: bool = False) -> 
 def float_array(values, length: int, field: str, allow_empty: bool = False) -> np.ndarray | None:
     """``values`` as a finite float array of ``length`` (None if empty and allowed)."""
     a = np.asarray(values, dtype=float)
+    if length and a.ndim == 1 and a.size == length and math.isfinite(a.sum()):
+        return a                     # the common case in one reduction (per-cycle messages)
     if a.size == 0 and allow_empty:
         return None
     if a.ndim != 1 or a.size != length:

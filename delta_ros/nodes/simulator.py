@@ -71,9 +71,10 @@ from ..validation import MessageError, Refusals, float_array
 FRAME = "base"
 
 
-def model1_coordinates(desc, q, dq):
-    """(s, ṡ) in the model-1 layout [q | a | b | P] for one state (compiled kernel when present)."""
-    S, dS = backend(desc, 1).coordinates(np.atleast_2d(q), np.atleast_2d(dq))
+def model1_coordinates(desc, q, dq, be=None):
+    """(s, ṡ) in the model-1 layout [q | a | b | P] for one state (compiled kernel when present);
+    ``be``: the description's model-1 backend, looked up once by a caller that steps often."""
+    S, dS = (be or backend(desc, 1)).coordinates(np.atleast_2d(q), np.atleast_2d(dq))
     return S[0], dS[0]
 
 
@@ -94,6 +95,7 @@ class SimulatorConfig:
     resend_period_s: float
     command_timeout_s: float
     clock_period_ns: int
+    coords: object = None          # the model-1 backend of desc (passive joints and pose per step)
 
 
 def build_config(v) -> SimulatorConfig:
@@ -119,7 +121,7 @@ def build_config(v) -> SimulatorConfig:
     return SimulatorConfig(desc, plant, tuple(float(x) for x in P0), period_ns, v["clock"],
                            seconds_to_ns(v["duration_s"]), 1.0 / mr if mr > 0 else 0.0,
                            float(v["resend_period_s"]), float(v["command_timeout_s"]),
-                           seconds_to_ns(1.0 / cr) if cr > 0 else 0)
+                           seconds_to_ns(1.0 / cr) if cr > 0 else 0, backend(desc, 1))
 
 
 class SimulatorNode(Node):
@@ -436,7 +438,7 @@ class SimulatorNode(Node):
             self.done = True
             self.timing.settle()
         q, dq = self.state.q, self.state.dq
-        s, ds = model1_coordinates(cfg.desc, q, dq)
+        s, ds = model1_coordinates(cfg.desc, q, dq, cfg.coords)
         stamp = time_msg(self.t_ns)
         if cfg.clock == "sim":
             t = self.t_ns
