@@ -192,15 +192,17 @@ class StreamJob:
             if first > board_now + self.horizon:
                 return
             batch, size, k = [], 0, self.next
+            in_batch = [0, 0, 0]                    # this frame's items count against the queue too
             while k < len(self.items):
                 ax = self.axis[k]
                 if self.abs_anchor[k] > board_now + self.horizon:
                     break
-                if self.sent[ax] - (done[ax] - self.done0[ax]) >= self.capacity - 2:
+                if self.sent[ax] + in_batch[ax] - (done[ax] - self.done0[ax]) >= self.capacity - 2:
                     break
                 if size + self.sizes[k] > self.max_payload:
                     break
                 batch.append(k)
+                in_batch[ax] += 1
                 size += self.sizes[k]
                 k += 1
             full = size + 12 > self.max_payload

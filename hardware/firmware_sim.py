@@ -19,6 +19,7 @@ import shutil
 import signal
 import subprocess
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -217,6 +218,9 @@ class FirmwareSim:
                                          stderr=subprocess.PIPE, text=True)
         except OSError as exc:
             raise FirmwareSimError(f"cannot start the simulation harness '{self.harness}': {exc}") from None
+        self._err_chunks = []
+        self._err_thread = threading.Thread(target=self._drain_stderr, args=(self.proc.stderr,), daemon=True)
+        self._err_thread.start()
         line = self._first_line(timeout_s)
         try:
             self.info = json.loads(line)
@@ -227,6 +231,19 @@ class FirmwareSim:
                                    f"stderr: {self.stderr.strip()[-300:]}") from None
         return self.port
 
+    def _drain_stderr(self, pipe) -> None:
+        """Read the harness's stderr as it comes (a full pipe would block it), keeping the last 8 kB."""
+        try:
+            for line in pipe:
+                self._err_chunks.append(line)
+                while sum(map(len, self._err_chunks)) > 8192 and len(self._err_chunks) > 1:
+                    self._err_chunks.pop(0)
+        except (OSError, ValueError):
+            pass
+
+    def _stderr_text(self) -> str:
+        return "".join(getattr(self, "_err_chunks", []))
+
     def _first_line(self, timeout_s):
         end = time.monotonic() + timeout_s
         out = self.proc.stdout
@@ -236,12 +253,10 @@ class FirmwareSim:
                 return out.readline()
             if self.proc.poll() is not None:
                 break
-        err = ""
-        if self.proc.poll() is not None:
-            err = self.proc.stderr.read()
-        else:
-            self.proc.kill()
-            self.proc.wait()
+        if self.proc.poll() is None:
+            self._kill()
+        self._err_thread.join(1.0)
+        err = self._stderr_text()
         raise FirmwareSimError(f"the firmware simulation did not start within {timeout_s} s: {err.strip()[-300:]}")
 
     @property
@@ -254,22 +269,31 @@ class FirmwareSim:
             raise FirmwareSimError("the firmware simulation is not running")
         self.proc.send_signal(signal.SIGUSR1 if asserted else signal.SIGUSR2)
 
+    def _kill(self, timeout_s: float = 5.0) -> None:
+        """SIGKILL the harness (by its PID) and reap it."""
+        try:
+            self.proc.kill()
+            self.proc.wait(timeout_s)
+        except (OSError, subprocess.TimeoutExpired):
+            pass
+
     def stop(self, timeout_s: float = 10.0) -> int:
-        """Stop the simulation (SIGINT: the harness flushes its edge log and stats)."""
+        """Stop the simulation: SIGTERM (the harness flushes its edge log and stats and exits), then,
+        if it has not exited within ``timeout_s``, SIGKILL; always reaped."""
         if self.proc is None:
             return self.returncode
         if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
             try:
+                self.proc.send_signal(signal.SIGTERM)
                 self.proc.wait(timeout_s)
             except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+                self._kill()
+            except OSError:
+                pass
         self.returncode = self.proc.returncode
-        try:
-            self.stderr = self.proc.stderr.read() or ""
-        except (OSError, ValueError):
-            pass
+        if getattr(self, "_err_thread", None) is not None:
+            self._err_thread.join(2.0)
+        self.stderr = self._stderr_text()
         for s in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
             try:
                 s.close()

@@ -26,8 +26,7 @@ SKIP_FIRMWARE = f"firmware board: needs the Debian packages {DEBIAN_PACKAGES}"
 
 #: Known state of the firmware (hardware/firmware) against these tests: while set, the firmware
 #: cases run as non-strict xfail (XPASS when they pass) - delete it once they pass.
-FIRMWARE_KNOWN_ISSUE = ("firmware: long streamed moves end in an UNDERRUN fault (a segment arrives after its axis ran "
-                        "dry); short moves, refusals, garbage, fuzz and the clock wrap pass")
+FIRMWARE_KNOWN_ISSUE = ""
 
 
 def skip_unless_available(kind: str, request=None) -> None:

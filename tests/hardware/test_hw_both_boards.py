@@ -93,7 +93,9 @@ def test_fast_3rus_circle_after_the_approach_move_is_exact_on_the_pins(dut_facto
     if ident.max_rate_axis >= 35_000 and ident.max_rate_total >= 105_000:
         assert rep.time_scale == 1.0 and max(rep.peak_step_rate_hz) > 30_000
     else:
-        assert rep.time_scale > 1.0 and max(rep.peak_step_rate_hz) <= ident.max_rate_axis * 1.01
+        # the fastest pulses the board accepts: one tick under the period of its max rate (PROTOCOL.md 5a)
+        fastest = ident.clock_hz / P.min_step_spacing_ticks(ident.clock_hz, ident.max_rate_axis)
+        assert rep.time_scale > 1.0 and max(rep.peak_step_rate_hz) <= fastest * 1.001
     st = b.status()
     assert st.positions_steps == tuple(steps_of(cfg, circle.q[-1])) and st.fault == "NONE"
     dut.stop()
@@ -135,10 +137,11 @@ robot, circle = circle_trajectory("3rus")
 cfg = config_for("3rus", watchdog_s=0.15)
 b = Board(sys.argv[2], cfg, robot=robot, start_delay_s=0.35, horizon_s=0.6, urgent_s=0.45)
 b.open(); b.configure(); b.activate()
-job = b.stream(circle)
+job = b.stream(circle, time_scale=True)   # slowed where the board's limits say so
 now = time.monotonic()
 t0_mono = now + (job.t0_tick - b.clock.board_tick(now)) / b.identity.clock_hz
-print(json.dumps(dict(t0_tick=job.t0_tick, t0_mono=t0_mono, commanded=job.plan.steps_commanded)), flush=True)
+print(json.dumps(dict(t0_tick=job.t0_tick, t0_mono=t0_mono, commanded=job.plan.steps_commanded,
+                      time_scale=job.plan.time_scale)), flush=True)
 job.wait(30)
 """
 
@@ -153,7 +156,7 @@ def test_host_killed_mid_motion_watchdog_ramp_on_the_pins_and_a_new_host_clears(
                          stderr=subprocess.PIPE, text=True, env=env)
     try:
         info = json.loads(p.stdout.readline())
-        kill_at = info["t0_mono"] + 0.3                         # a third into the circle
+        kill_at = info["t0_mono"] + 0.3 * info["time_scale"]    # a third into the circle (as slowed)
         time.sleep(max(0.0, kill_at - time.monotonic()))
         killed = time.monotonic()
         p.send_signal(signal.SIGKILL)
@@ -180,16 +183,20 @@ def test_host_killed_mid_motion_watchdog_ramp_on_the_pins_and_a_new_host_clears(
         t, d = dut.steps(j)
         assert x0[j] + int(d.sum()) == pos[j], "the new host reads the position the pins went to"
         assert t.size < info["commanded"][j]                    # stopped before the end of the circle
-        assert t[-1] > kill_tick - f // 100                      # it was moving when the host died
+        # it was moving when the host died (kill_tick is the host's estimate of the board clock: a
+        # simulated board on a loaded machine can lag its wall-clock lock by some 10 ms)
+        assert t[-1] > kill_tick - f // 20
         # the watchdog fires 150 ms after the last frame the board received (the host's last bytes
         # may still be crossing the wire at the kill: <= 8 frames of 166 bytes, 0.12 s), then the
         # stop ramp at max_accel ends within v/a
         assert (t[-1] - kill_tick) / f <= 0.15 + 0.12 + v_peak / a + 0.01, (t[-1] - kill_tick) / f
-        w = kill_tick + int(0.15 * f)                           # the earliest the watchdog can fire
-        near = t[(t > w - f // 200) & (t <= w)]
-        rates.append(f / np.median(np.diff(near)) if near.size > 2 else 0.0)
+        # the speed when the ramp began: the fastest pulses of the last 0.1 s (the ramp lasts at most
+        # v/a < 0.06 s; the watchdog fires 150 ms after the last frame, which may precede the kill
+        # by up to a heartbeat when the host was waiting for queue room)
+        near = t[t > t[-1] - f // 10]
+        rates.append(f / np.min(np.diff(near)) if near.size > 2 else 0.0)
         logs.append(t)
-    # the fastest axis when the watchdog fires has a long ramp (v²/2a > 100 steps): a ramp at constant
+    # the fastest axis when the ramp began has a long ramp (v²/2a > 100 steps): a ramp at constant
     # deceleration a that ends at rest puts its last m steps within about sqrt(2 m / a)
     j = int(np.argmax(rates))
     t = logs[j]
@@ -217,6 +224,9 @@ def test_estop_stops_pulsing_at_once_and_latches(dut_factory, how):
         warnings.simplefilter("ignore", TimeScaledWarning)
         job = b.stream(circle, time_scale=True)
     wait_board_tick(b, job.t0_tick + int(0.25 * dut.clock_hz))
+    end = time.monotonic() + 5.0                              # and the board is stepping on every axis
+    while min(b.status().steps_executed) < 100 and time.monotonic() < end:
+        time.sleep(0.01)
     f = dut.clock_hz
     if how == "message":
         b.estop()

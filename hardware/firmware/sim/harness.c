@@ -84,6 +84,7 @@ static struct {
     /* interrupt profile */
     uint64_t vec_cycles[NVEC], vec_count[NVEC], vec_start[NVEC];
     double duration;
+    pid_t ppid;
 } H;
 
 enum { PIN_STEP = 0, PIN_DIR = 3, PIN_EN = 6, PIN_ESTOP = 9 };
@@ -214,6 +215,8 @@ static void lock_to_wall(uint64_t cycle)
     if (H.fast)
         return;
     double ahead = (double)(cycle - H.cyc0) / F_CPU - wall_now();
+    if (ahead > 0.05)
+        ahead = 0.05;               /* the loop checks its signals at least this often */
     if (ahead > 0.0002) {
         struct timespec d = {(time_t)ahead, (long)((ahead - (time_t)ahead) * 1e9)};
         nanosleep(&d, 0);
@@ -303,6 +306,8 @@ static avr_cycle_count_t poll_cb(struct avr_t *avr, avr_cycle_count_t when, void
     }
     if (H.duration > 0 && t >= H.duration)
         stop_flag = 1;
+    if (getppid() != H.ppid)
+        stop_flag = 1;               /* the process that started it died: end too, never leak */
     lock_to_wall(avr->cycle);
     return when + POLL_CYCLES;
 }
@@ -349,12 +354,23 @@ static void on_signal(int s)
         stop_flag = 1;
 }
 
+/* simavr's warnings, at most LOG_LIMIT of them: a firmware gone astray can
+ * make one per instruction, and a full stderr pipe would block the harness
+ * (then it could not even act on SIGTERM) */
+#define LOG_LIMIT 40
+static unsigned long log_dropped;
+
 static void quiet_logger(avr_t *avr, const int level, const char *fmt, va_list ap)
 {
-    if (level <= LOG_WARNING) {
-        fprintf(stderr, "simavr: ");
-        vfprintf(stderr, fmt, ap);
+    static unsigned n;
+    if (level > LOG_WARNING)
+        return;
+    if (n++ >= LOG_LIMIT) {
+        log_dropped++;
+        return;
     }
+    fprintf(stderr, "simavr: ");
+    vfprintf(stderr, fmt, ap);
 }
 
 static void write_stats(const char *path)
@@ -518,12 +534,17 @@ int main(int argc, char **argv)
         avr_cycle_timer_register(avr, PROFILE_CYCLES, prof_cb, 0);
     }
 
-    signal(SIGINT, on_signal);
-    signal(SIGTERM, on_signal);
-    signal(SIGUSR1, on_signal);
-    signal(SIGUSR2, on_signal);
+    /* no SA_RESTART: a signal ends a blocking call, so the loop sees stop_flag */
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, 0);
+    sigaction(SIGTERM, &sa, 0);
+    sigaction(SIGUSR1, &sa, 0);
+    sigaction(SIGUSR2, &sa, 0);
     signal(SIGPIPE, SIG_IGN);
-
+    H.ppid = getppid();
     /* boot (the firmware enables its UART within a few ms) before the host may talk */
     clock_gettime(CLOCK_MONOTONIC, &H.wall0);
     H.cyc0 = avr->cycle;
@@ -557,6 +578,8 @@ int main(int argc, char **argv)
             fclose(f);
         }
     }
+    if (log_dropped)
+        fprintf(stderr, "delta-sim: %lu more simavr warnings not shown\n", log_dropped);
     if (state == cpu_Crashed) {
         fprintf(stderr, "delta-sim: the firmware crashed at cycle %" PRIu64 "\n", avr->cycle);
         return 1;

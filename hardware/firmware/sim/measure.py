@@ -31,6 +31,7 @@ FW = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(FW.parents[1]))
 
 from hardware import protocol as P          # noqa: E402
+from hardware.errors import HardwareError   # noqa: E402
 from hardware.link import Link              # noqa: E402
 
 VARIANT = FW / "build" / "measure"
@@ -116,7 +117,8 @@ def run_load(elf, harness, rate: float, seconds: float, extra=(), axes=3) -> dic
         exact &= rises == expect
     vec = prof["vectors"]
     isr = sum(vec.get(v, {}).get("cycles", 0) + ENTRY_CYCLES * vec.get(v, {}).get("count", 0) for v in STEP_VECTORS)
-    calls = sum(vec.get(v, {}).get("count", 0) for v in STEP_VECTORS)
+    # per step, not per call: one interrupt runs the steps of other axes that are due too
+    calls = sum(len([e for e in events if e[0] == "S" and e[2] == "1" and e[1] == str(k)]) for k in range(axes))
     steps_s = seconds                                     # the load's duration; the profile covers the whole run
     return dict(rate_axis=rate, exact=bool(exact), fault=int(st["fault"]), steps=axes * len(expect),
                 pos=(st["pos1"], st["pos2"], st["pos3"]), fault_axis=st["fault_axis"],
@@ -125,16 +127,24 @@ def run_load(elf, harness, rate: float, seconds: float, extra=(), axes=3) -> dic
                 isr_share=(isr / max(calls, 1)) * axes * rate / 16e6, load_s=steps_s)
 
 
+def passes(elf, harness, rate: float, seconds: float) -> bool:
+    """Exact and no fault; an overloaded board (the link lost: the main loop starved) fails."""
+    try:
+        r = run_load(elf, harness, rate, seconds)
+    except (HardwareError, AssertionError):
+        return False
+    return r["exact"] and r["fault"] == 0
+
+
 def search(elf, harness, seconds: float, lo: float = 4000.0, hi: float = 128000.0) -> float:
     """Largest per-axis rate (steps/s, 3 axes together) that runs exactly, to ~3 %."""
-    ok = lo if run_load(elf, harness, lo, seconds)["exact"] else 0.0
+    ok = lo if passes(elf, harness, lo, seconds) else 0.0
     if not ok:
         return 0.0
     bad = hi
     while bad / ok > 1.03:
         mid = (ok * bad) ** 0.5
-        r = run_load(elf, harness, mid, seconds)
-        if r["exact"] and r["fault"] == 0:
+        if passes(elf, harness, mid, seconds):
             ok = mid
         else:
             bad = mid

@@ -2,9 +2,9 @@
  *
  * Porting to another MCU (STM32, RP2040, ...) is one new board_<chip>.c that
  * implements these functions and, for each axis, a step interrupt that
- * follows the contract in stepper_rt.h (the output-compare unit raises STEP at
- * the tick `next`; the interrupt then ends the pulse and programs the next
- * rising edge from stepper_rt_after_step()).
+ * follows the contract in stepper_rt.h (it runs the segments of the axis's
+ * ring: the timer hardware raises STEP on each step's tick, the interrupt
+ * ends the pulse and computes and programs the next rising edge).
  */
 #ifndef BOARD_H
 #define BOARD_H
@@ -31,14 +31,22 @@ uint32_t board_uart_overruns(void);  /* received bytes lost to a full buffer */
 void board_enable(uint8_t axis, uint8_t on);
 void board_dir(uint8_t axis, uint8_t negative);   /* DIR pin level (polarity applied by caller) */
 
-/* step timing: start stepping an idle axis whose run state (stepper_rt.h)
- * holds the first step tick in `next`; the caller has checked that it is at
- * least START_MARGIN_TICKS ahead.  Called with interrupts disabled. */
-void board_step_start(uint8_t axis);
-/* stop an axis at once (no further rising edge).  Returns 1 when a pulse has
- * just risen and its interrupt is pending: that interrupt ends it and then
- * finds the axis halted.  Called with interrupts disabled. */
+/* step timing (the run state and segment ring of each axis: stepper_rt.h).
+ * Start an idle axis on the segment in its ring slot `next`, anchored at
+ * board tick `anchor`; the caller has checked that the first step is at least
+ * START_MARGIN_TICKS ahead.  Called with interrupts disabled. */
+void board_step_start(uint8_t axis, uint32_t anchor);
+/* end the running segment after the step already programmed (a stop ramp is
+ * then queued behind it).  Called with interrupts disabled. */
+void board_step_cut(uint8_t axis);
+/* stop an axis at once (no further rising edge; the queue stays for the
+ * caller to drop).  Returns 1 when a pulse has just risen and its interrupt
+ * is pending: that interrupt ends it and stops.  Called with interrupts
+ * disabled (also from the estop input's interrupt). */
 uint8_t board_step_cancel(uint8_t axis);
+/* the rising edge programmed has happened (its interrupt pending).  Called
+ * with interrupts disabled, in RT_STEP. */
+uint8_t board_step_risen(uint8_t axis);
 
 /* emergency-stop input (1 = asserted) and its latch set by the pin interrupt */
 uint8_t board_estop_input(void);

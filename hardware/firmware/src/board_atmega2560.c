@@ -22,6 +22,7 @@
 #include <avr/io.h>
 #include <avr/eeprom.h>
 #include <avr/sleep.h>
+#include <stddef.h>
 #include "board.h"
 #include "config.h"
 #include "stepper_rt.h"
@@ -41,7 +42,8 @@ static volatile uint32_t tick_base;     /* board tick of the last millisecond co
 static volatile uint32_t millis;
 static volatile uint8_t rx_buf[256], tx_buf[256];
 static volatile uint8_t rx_head, rx_tail, tx_head, tx_tail;
-static volatile uint32_t rx_overruns;
+static volatile uint8_t rx_lost;        /* received bytes lost, since board_uart_overruns() folded them */
+static uint32_t rx_overruns;
 static volatile uint8_t estop_edge;
 static volatile uint8_t wake;
 
@@ -89,19 +91,20 @@ ISR(TIMER5_COMPA_vect)
 
 /* ------------------------------------------------------------ UART */
 
+/* short: it delays the step interrupts of axes 2 and 3 (lower priority) */
 ISR(USART0_RX_vect)
 {
     uint8_t st = UCSR0A;
     uint8_t b = UDR0;
-    uint8_t h = rx_head + 1;
+    uint8_t h = rx_head;
     if (st & _BV(DOR0))
-        rx_overruns++;
-    if (h == rx_tail) {
-        rx_overruns++;
+        rx_lost++;
+    if ((uint8_t)(h + 1) == rx_tail) {
+        rx_lost++;
         return;
     }
-    rx_buf[rx_head] = b;
-    rx_head = h;
+    rx_buf[h] = b;
+    rx_head = h + 1;
 }
 
 ISR(USART0_UDRE_vect)
@@ -140,9 +143,11 @@ uint32_t board_uart_overruns(void)
 {
     uint8_t s = SREG;
     cli();
-    uint32_t n = rx_overruns;
+    uint8_t n = rx_lost;
+    rx_lost = 0;
     SREG = s;
-    return n;
+    rx_overruns += n;
+    return rx_overruns;
 }
 
 /* ------------------------------------------------------------ GPIO */
@@ -201,174 +206,439 @@ ISR(INT4_vect)
 
 /* ------------------------------------------------------------ steps */
 
-#define COM_TOGGLE(N) _BV(COM##N##A0)
-#define RMASK (RING - 1)
-#define LOW_WATER (RING / 2 - 16)   /* below the refill threshold of stepper_poll */
+/* Each axis's compare interrupt enters through a two-instruction stub that
+ * picks one of two handlers by a bit of GPIOR0 (set while the next edge is an
+ * ordinary step inside a fast segment):
+ *   fast: the rising edge just happened on the tick in OCRnA + 1.  Program
+ *         the falling edge STEP_PULSE_TICKS later, compute the next step
+ *         (t += iv, iv += add: 32-bit sums) while the pulse is high, wait for
+ *         the falling edge (by then normally past) and program the next
+ *         rising edge.  Few registers, no calls: a short prologue.
+ *   general (C, any cost): segment ends (the next segment, DIR changes,
+ *         the axis stopping), slow segments (48-bit sums) and the
+ *         intermediate compares of far steps (WAIT: compare unit
+ *         disconnected from the pin).
+ * A rising edge that is already too close to be programmed is moved later
+ * and counted as late (never lost: a missed 16-bit compare would cost a
+ * whole timer period). */
+#define COM_TOGGLE _BV(COM1A0)          /* COMnA0 is bit 6 of TCCRnA on every 16-bit timer */
+#define OCF _BV(OCF1A)                  /* OCFnA is bit 1 of TIFRn, OCIEnA bit 1 of TIMSKn */
+#define OCIE _BV(OCIE1A)
 
-/* The step interrupt of axis K on timer N.  In RT_STEP mode it runs right
- * after the rising edge the compare unit made on the tick in OCRnA + 1: it
- * programs the falling edge (at least STEP_PULSE_TICKS after the rise), pops
- * the next entry, waits for the falling edge and programs the next compare.
- * An entry that is already too close is moved later and counted as late
- * (never lost: a missed 16-bit compare would cost a whole timer period). */
-/* program compare tick `tk` (the edge at TCNT = tk + 1) at least `lead`
- * ticks ahead (the write follows the read within a few cycles) */
-#define PROGRAM_FAST(N, tk, lead)                                               \
-    do {                                                                        \
-        uint16_t now_ = TCNT##N;                                                \
-        if ((int16_t)((tk) - now_) < (int16_t)(lead))                           \
-            (tk) = now_ + (lead);                                               \
-        OCR##N##A = (tk);                                                       \
-    } while (0)
+struct tregs {
+    volatile uint16_t *ocr, *tcnt;
+    volatile uint8_t *tccra, *tifr, *timsk;
+};
 
-/* the same for a rising edge, with a check that the write did not miss it */
-#define PROGRAM(N, tk, lead, on_late)                                           \
-    do {                                                                        \
-        uint16_t now_ = TCNT##N;                                                \
-        if ((int16_t)((tk) - now_) < (int16_t)(lead)) {                         \
-            (tk) = now_ + (lead);                                               \
-            on_late;                                                            \
-        }                                                                       \
-        OCR##N##A = (tk);                                                       \
-        now_ = TCNT##N;                                                         \
-        if ((int16_t)(now_ - (tk)) > 0 && !(TIFR##N & _BV(OCF##N##A))) {        \
-            (tk) = now_ + 3;            /* passed during the write */           \
-            OCR##N##A = (tk);                                                   \
-            on_late;                                                            \
-        }                                                                       \
-    } while (0)
+static const struct tregs TR[3] = {
+    {&OCR1A, &TCNT1, &TCCR1A, &TIFR1, &TIMSK1},
+    {&OCR3A, &TCNT3, &TCCR3A, &TIFR3, &TIMSK3},
+    {&OCR4A, &TCNT4, &TCCR4A, &TIFR4, &TIMSK4},
+};
 
-#define STEP_ISR(K, N)                                                          \
-ISR(TIMER##N##_COMPA_vect)                                                      \
+#define STUB(K, VEC)                                                            \
+ISR(VEC, ISR_NAKED)                                                             \
 {                                                                               \
-    struct axis_rt *a = &stepper_rt[K];                                         \
-    uint8_t t0 = a->tail, c;                                                    \
-    uint16_t tk;                                                                \
-    if (a->mode == RT_WAIT) {                                                   \
-        if (t0 == a->head)                                                      \
-            goto stop;                                                          \
-        tk = a->tick[t0];                                                       \
-        c = a->ctl[t0];                                                         \
-        a->tail = (t0 + 1) & RMASK;                                             \
-        if (!(c & CTL_WAIT)) {                                                  \
-            if (c & CTL_DIR) {                                                  \
-                if (c & CTL_DIRLVL) PORTA |= _BV(K); else PORTA &= ~_BV(K);     \
-            }                                                                   \
-            TCCR##N##A = COM_TOGGLE(N);                                         \
-            a->mode = RT_STEP;                                                  \
-        }                                                                       \
-        tk--;                                                                   \
-        PROGRAM(N, tk, 4, if (!(c & CTL_WAIT)) a->late++);                      \
-        return;                                                                 \
-    }                                                                           \
-    /* the falling edge */                                                      \
-    uint16_t fall = OCR##N##A + STEP_PULSE_TICKS;                               \
-    PROGRAM_FAST(N, fall, 2);                                                   \
-    a->executed++;                                                              \
-    if (t0 == a->head)                                                          \
-        goto stop_after_fall;                                                   \
-    tk = a->tick[t0];                                                           \
-    c = a->ctl[t0];                                                             \
-    a->tail = (t0 + 1) & RMASK;                                                 \
-    if (((a->head - t0) & RMASK) == LOW_WATER)                                  \
-        wake = 1;               /* the main loop refills now, not at its next tick */ \
-    while (!(TIFR##N & _BV(OCF##N##A)))                                         \
-        if ((int16_t)(TCNT##N - fall) > 1)                                      \
-            PROGRAM_FAST(N, fall, 3);       /* never spin a timer period */     \
-    TIFR##N = _BV(OCF##N##A);                                                   \
-    if (c) {                                                                    \
-        if (c & CTL_WAIT) {                                                     \
-            TCCR##N##A = 0;                                                     \
-            a->mode = RT_WAIT;                                                  \
-            tk--;                                                               \
-            PROGRAM_FAST(N, tk, 4);                                             \
-            return;                                                             \
-        }                                                                       \
-        if (c & CTL_DIRLVL) PORTA |= _BV(K); else PORTA &= ~_BV(K);             \
-        tk--;                                                                   \
-        PROGRAM(N, tk, DIR_SETUP_TICKS, a->late++);                             \
-        return;                                                                 \
-    }                                                                           \
-    tk--;                                                                       \
-    PROGRAM(N, tk, 4, a->late++);                                               \
-    return;                                                                     \
-stop_after_fall:                                                                \
-    while (!(TIFR##N & _BV(OCF##N##A)))                                         \
-        if ((int16_t)(TCNT##N - fall) > 1)                                      \
-            PROGRAM_FAST(N, fall, 3);                                           \
-stop:                                                                           \
-    TIFR##N = _BV(OCF##N##A);                                                   \
-    TCCR##N##A = 0;                                                             \
-    TIMSK##N &= ~_BV(OCIE##N##A);                                               \
-    a->mode = RT_IDLE;                                                          \
-    a->event |= EV_EMPTY;                                                       \
-    wake = 1;                                                                   \
+    __asm__ __volatile__("sbic %[gp], %[bit]\n\t"                               \
+                         "jmp __vector_step_fast_" #K "\n\t"                    \
+                         "jmp __vector_step_general_" #K "\n\t"                 \
+                         :: [gp] "I"(_SFR_IO_ADDR(GPIOR0)), [bit] "I"(K));      \
 }
 
-STEP_ISR(0, 1)
-STEP_ISR(1, 3)
-STEP_ISR(2, 4)
+/* The fast handler in assembly (the C compiler's version needs half as many
+ * cycles again: 14 registers saved, every sum through registers).
+ * X (r26:27) holds the tick of this rising edge, then the next one's; Y
+ * (r28:29) the next slot when a segment ends.  The falling edge is put
+ * STEP_PULSE_TICKS after the counter as read on entry (so at least that long
+ * after the rise, and never in the past however late the interrupt runs);
+ * the next step is computed while the pulse is high.  At a segment's end it
+ * takes the next segment when it is queued, fast and needs no DIR change;
+ * otherwise it leaves everything to the general handler before touching
+ * anything. */
+#define XS_(x) #x
+#define XS(x) XS_(x)
+/* struct seg offsets for the assembly (checked below) */
+#define SEG_O_IV 0
+#define SEG_O_ADD 4
+#define SEG_O_FL 11
+#define SEG_O_CNT 12
+#define SEG_SIZE 18
+_Static_assert(offsetof(struct seg, iv) == SEG_O_IV && offsetof(struct seg, add) == SEG_O_ADD &&
+               offsetof(struct seg, flags) == SEG_O_FL && offsetof(struct seg, count) == SEG_O_CNT &&
+               sizeof(struct seg) == SEG_SIZE, "struct seg layout (stepper_rt.h) and the assembly disagree");
+_Static_assert(SEG_SLOW == 8 && _SFR_IO_ADDR(PORTA) == 0x02 && _SFR_IO_ADDR(GPIOR0) == 0x1E,
+               "constants of the step handler's assembly");
+#define STEP_FAST(K, N, TIFR_IO, AX, TIFR_A, BX, TIFR_B)                                             \
+void __vector_step_fast_##K(void) __attribute__((naked, used, externally_visible)); \
+void __vector_step_fast_##K(void)                                               \
+{                                                                               \
+    __asm__ __volatile__(                                                       \
+    "push r24\n\t" "in r24, __SREG__\n\t" "push r24\n\t" "push r25\n\t"         \
+    "__step_entry_" #K ":\n\t"    /* also from another axis's handler */       \
+    "lds r24, %[left]\n\t" "subi r24, 1\n\t" "brcc 9f\n\t"                      \
+    /* left's low byte was 0 */                                                 \
+    "lds r25, %[left]+1\n\t" "subi r25, 1\n\t" "brcc 8f\n\t" "rjmp 16f\n\t"     \
+    "8: sts %[left]+1, r25\n\t"                                                 \
+    "9: sts %[left], r24\n\t"                                                   \
+    /* an ordinary step: the falling edge */                                    \
+    "push r26\n\t" "push r27\n\t"                                               \
+    "lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t" "adiw r24, " XS(STEP_PULSE_TICKS) "\n\t"    \
+    "sts %[ocr]+1, r25\n\t" "sts %[ocr], r24\n\t"                               \
+    /* t += iv */                                                               \
+    "lds r24, %[t]\n\t" "lds r25, %[iv]\n\t" "add r24, r25\n\t" "sts %[t], r24\n\t" \
+    "lds r24, %[t]+1\n\t" "lds r25, %[iv]+1\n\t" "adc r24, r25\n\t" "sts %[t]+1, r24\n\t" \
+    "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t"                                 \
+    "lds r24, %[iv]+2\n\t" "adc r26, r24\n\t" "lds r24, %[iv]+3\n\t" "adc r27, r24\n\t" \
+    "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"                                 \
+    /* iv += add */                                                             \
+    "lds r24, %[iv]\n\t" "lds r25, %[add]\n\t" "add r24, r25\n\t" "sts %[iv], r24\n\t" \
+    "lds r24, %[iv]+1\n\t" "lds r25, %[add]+1\n\t" "adc r24, r25\n\t" "sts %[iv]+1, r24\n\t" \
+    "lds r24, %[iv]+2\n\t" "lds r25, %[add]+2\n\t" "adc r24, r25\n\t" "sts %[iv]+2, r24\n\t" \
+    "lds r24, %[iv]+3\n\t" "lds r25, %[add]+3\n\t" "adc r24, r25\n\t" "sts %[iv]+3, r24\n\t" \
+    "clt\n\t"                       /* T: the DIR pin changes before this step */ \
+    /* wait for the falling edge */                                             \
+    "20: sbiw r26, 1\n\t"                                                       \
+    "21: sbic %[tifr], 1\n\t" "rjmp 23f\n\t"                                    \
+    "push r30\n\t" "push r31\n\t"   /* not yet: missed? then move it (never a timer period) */ \
+    "lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t"                             \
+    "lds r30, %[ocr]\n\t" "lds r31, %[ocr]+1\n\t"                               \
+    "sub r24, r30\n\t" "sbc r25, r31\n\t" "sbiw r24, 2\n\t" "brlt 22f\n\t"      \
+    "lds r30, %[tcnt]\n\t" "lds r31, %[tcnt]+1\n\t" "adiw r30, 2\n\t"           \
+    "sts %[ocr]+1, r31\n\t" "sts %[ocr], r30\n\t"                               \
+    "22: pop r31\n\t" "pop r30\n\t" "rjmp 21b\n\t"                              \
+    "23: ldi r24, 2\n\t" "out %[tifr], r24\n\t"                                 \
+    "brts 28f\n\t"                                                              \
+    /* the next rising edge (compare X = its tick - 1), at least 4 ticks ahead */ \
+    "lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t"                             \
+    "sub r24, r26\n\t" "sbc r25, r27\n\t" "adiw r24, 3\n\t" "brge 25f\n\t"      \
+    "29: sts %[ocr]+1, r27\n\t" "sts %[ocr], r26\n\t"                           \
+    /* another axis's edge pending and its next step ordinary?  run it now, */ \
+    /* without leaving (saves the exit and entry; the UART waits) */            \
+    "24: sbic %[tifr_a], 1\n\t" "rjmp 40f\n\t"                                  \
+    "26: sbic %[tifr_b], 1\n\t" "rjmp 41f\n\t"                                  \
+    "27: pop r27\n\t" "pop r26\n\t"                                             \
+    "pop r25\n\t" "pop r24\n\t" "out __SREG__, r24\n\t" "pop r24\n\t" "reti\n\t" \
+    /* (its fast bit says it is in a fast segment, stepping; the flag is */    \
+    /* cleared here as the hardware does when it takes the vector) */          \
+    "40: sbis " XS(0x1E) ", %[bit_a]\n\t" "rjmp 26b\n\t"                                \
+    "ldi r24, 2\n\t" "out %[tifr_a], r24\n\t" "pop r27\n\t" "pop r26\n\t"     \
+    "jmp __step_entry_" #AX "\n\t"                                               \
+    "41: sbis " XS(0x1E) ", %[bit_b]\n\t" "rjmp 27b\n\t"                                \
+    "ldi r24, 2\n\t" "out %[tifr_b], r24\n\t" "pop r27\n\t" "pop r26\n\t"     \
+    "jmp __step_entry_" #BX "\n\t"                                               \
+    /* DIR changes (after the falling edge): set it, then the rising edge */   \
+    /* at least DIR_SETUP_TICKS later */                                        \
+    "28: lds r24, %[dirpin]\n\t" "tst r24\n\t" "breq 30f\n\t"                    \
+    "sbi " XS(0x02) ", %[bit]\n\t" "rjmp 31f\n\t" "30: cbi " XS(0x02) ", %[bit]\n\t"      \
+    "31: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t"                         \
+    "sub r24, r26\n\t" "sbc r25, r27\n\t" "adiw r24, " XS(DIR_SETUP_TICKS - 1) "\n\t" "brlt 29b\n\t" \
+    "lds r26, %[tcnt]\n\t" "lds r27, %[tcnt]+1\n\t" "adiw r26, " XS(DIR_SETUP_TICKS) "\n\t"  \
+    "sts %[ocr]+1, r27\n\t" "sts %[ocr], r26\n\t" "rjmp 32f\n\t"               \
+    /* late: 4 ticks from now, counted (t stays the ideal time) */              \
+    "25: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t" "adiw r24, 4\n\t"       \
+    "sts %[ocr]+1, r25\n\t" "sts %[ocr], r24\n\t"                               \
+    "32: lds r24, %[late]\n\t" "lds r25, %[late]+1\n\t" "adiw r24, 1\n\t"       \
+    "sts %[late]+1, r25\n\t" "sts %[late], r24\n\t" "rjmp 24b\n\t"              \
+    /* the segment ended: the next one? */                                      \
+    "16: lds r24, %[next]\n\t" "lds r25, %[head]\n\t" "cp r24, r25\n\t" "breq 11f\n\t" \
+    "push r26\n\t" "push r27\n\t" "push r28\n\t" "push r29\n\t"                 \
+    "lds r28, %[qp]\n\t" "lds r29, %[qp]+1\n\t"                                 \
+    "ldd r25, Y+" XS(SEG_O_FL) "\n\t" "sbrc r25, " XS(3) "\n\t" "rjmp 14f\n\t"           \
+    "andi r25, " XS(SEG_DIRPIN) "\n\t" "lds r24, %[dirpin]\n\t" "clt\n\t"               \
+    "cp r25, r24\n\t" "breq 12f\n\t"                                            \
+    "set\n\t" "sts %[dirpin], r25\n\t" "rjmp 12f\n\t"   /* T: DIR changes */    \
+    "14: pop r29\n\t" "pop r28\n\t" "pop r27\n\t" "pop r26\n\t"                     \
+    "11: pop r25\n\t" "pop r24\n\t" "out __SREG__, r24\n\t" "pop r24\n\t"       \
+    "jmp __vector_step_general_" #K "\n\t"                                      \
+    /* the next segment (Y = its slot), anchored at this edge */                \
+    "12: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t" "adiw r24, " XS(STEP_PULSE_TICKS) "\n\t" \
+    "sts %[ocr]+1, r25\n\t" "sts %[ocr], r24\n\t"                               \
+    "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t"                                 \
+    "ldd r24, Y+" XS(SEG_O_IV) "\n\t" "sts %[t], r24\n\t"                                \
+    "ldd r24, Y+" XS(SEG_O_IV) "+1\n\t" "sts %[t]+1, r24\n\t"                            \
+    "ldd r24, Y+" XS(SEG_O_IV) "+2\n\t" "add r26, r24\n\t"                               \
+    "ldd r24, Y+" XS(SEG_O_IV) "+3\n\t" "adc r27, r24\n\t"                               \
+    "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"                                 \
+    "ldd r24, Y+" XS(SEG_O_IV) "\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "\n\t" "sts %[add], r25\n\t"    \
+    "add r24, r25\n\t" "sts %[iv], r24\n\t"                                     \
+    "ldd r24, Y+" XS(SEG_O_IV) "+1\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "+1\n\t" "sts %[add]+1, r25\n\t" \
+    "adc r24, r25\n\t" "sts %[iv]+1, r24\n\t"                                   \
+    "ldd r24, Y+" XS(SEG_O_IV) "+2\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "+2\n\t" "sts %[add]+2, r25\n\t" \
+    "adc r24, r25\n\t" "sts %[iv]+2, r24\n\t"                                   \
+    "ldd r24, Y+" XS(SEG_O_IV) "+3\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "+3\n\t" "sts %[add]+3, r25\n\t" \
+    "adc r24, r25\n\t" "sts %[iv]+3, r24\n\t"                                   \
+    "ldd r24, Y+" XS(SEG_O_CNT) "\n\t" "ldd r25, Y+" XS(SEG_O_CNT) "+1\n\t" "sbiw r24, 1\n\t"     \
+    "sts %[left]+1, r25\n\t" "sts %[left], r24\n\t"                             \
+    "adiw r28, " XS(SEG_SIZE) "\n\t"                                                  \
+    "lds r24, %[next]\n\t" "inc r24\n\t" "cpi r24, " XS(SLOTS) "\n\t" "brne 13f\n\t" \
+    "clr r24\n\t" "ldi r28, lo8(%[q0])\n\t" "ldi r29, hi8(%[q0])\n\t"           \
+    "13: sts %[next], r24\n\t" "sts %[qp], r28\n\t" "sts %[qp]+1, r29\n\t"      \
+    "pop r29\n\t" "pop r28\n\t" "rjmp 20b\n\t"                                  \
+    :: [left] "i"(&stepper_rt[K].left), [next] "i"(&stepper_rt[K].next),        \
+       [head] "i"(&stepper_rt[K].head), [qp] "i"(&stepper_rt[K].qp),            \
+       [dirpin] "i"(&stepper_rt[K].dirpin),                                     \
+       [late] "i"(&stepper_rt[K].late), [t] "i"(&stepper_rt[K].t),              \
+       [iv] "i"(&stepper_rt[K].iv), [add] "i"(&stepper_rt[K].add),              \
+       [q0] "i"(&stepper_rt[K].q[0]),                                           \
+       [ocr] "i"(&OCR##N##A), [tcnt] "i"(&TCNT##N), [tifr] "I"(TIFR_IO),        \
+       [bit] "I"(K), [tifr_a] "I"(TIFR_A), [tifr_b] "I"(TIFR_B),                \
+       [bit_a] "I"(AX), [bit_b] "I"(BX));                                       \
+}
 
-/* program the first entry of an idle axis (interrupts disabled; the caller
- * checked it is at least START_MARGIN_TICKS ahead) */
-#define START(K, N)                                                             \
-    do {                                                                        \
-        if (c & CTL_WAIT) {                                                     \
-            TCCR##N##A = 0;                                                     \
-            a->mode = RT_WAIT;                                                  \
-        } else {                                                                \
-            TCCR##N##A = COM_TOGGLE(N);                                         \
-            a->mode = RT_STEP;                                                  \
-        }                                                                       \
-        OCR##N##A = tk - 1;                                                     \
-        TIFR##N = _BV(OCF##N##A);                                               \
-        TIMSK##N |= _BV(OCIE##N##A);                                            \
-    } while (0)
-
-void board_step_start(uint8_t axis)
+/* the rising edge at tick tk + 1, at least `lead` ticks ahead; checked
+ * after the write too (a missed 16-bit compare costs a timer period) */
+static inline __attribute__((always_inline)) uint8_t program_rise(struct axis_rt *a, const struct tregs *r,
+                                                                  uint16_t tk, uint8_t lead)
 {
-    struct axis_rt *a = &stepper_rt[axis];
-    uint8_t t0 = a->tail;
-    if (t0 == a->head)
-        return;
-    uint16_t tk = a->tick[t0];
-    uint8_t c = a->ctl[t0];
-    a->tail = (t0 + 1) & RMASK;
-    if (c & CTL_DIR)
-        board_dir(axis, c & CTL_DIRLVL);
-    if (axis == 0)
-        START(0, 1);
-    else if (axis == 1)
-        START(1, 3);
+    uint8_t late = 0;
+    uint16_t now = *r->tcnt;
+    if ((int16_t)(tk - now) < (int16_t)lead) {
+        tk = now + lead;
+        late = 1;
+    }
+    *r->ocr = tk;
+    now = *r->tcnt;
+    if ((int16_t)(now - tk) >= 0 && !(*r->tifr & OCF)) {
+        *r->ocr = now + 3;
+        late = 1;
+    }
+    a->late += late;
+    return late;
+}
+
+static inline __attribute__((always_inline)) void wait_fall(const struct tregs *r, uint16_t fall)
+{
+    while (!(*r->tifr & OCF))
+        if ((int16_t)(*r->tcnt - fall) > 1) {
+            fall = *r->tcnt + 2;
+            *r->ocr = fall;
+        }
+    *r->tifr = OCF;
+}
+
+/* the next step of a slow segment (48-bit sums); 1 when it is FAR or more
+ * after the current one (then WAIT compares lead to it) */
+static uint8_t slow_advance(struct axis_rt *a)
+{
+    uint64_t T = ((uint64_t)a->th << 32) | a->t;
+    uint64_t I = ((uint64_t)a->ivh << 32) | a->iv;
+    int64_t A = ((int64_t)a->addh << 32) | (uint32_t)a->add;
+    uint32_t cur = (uint32_t)(T >> 16);
+    T += I;
+    I += A;
+    a->t = (uint32_t)T;
+    a->th = (uint16_t)(T >> 32);
+    a->iv = (uint32_t)I;
+    a->ivh = (uint16_t)(I >> 32);
+    uint32_t nxt = (uint32_t)(T >> 16);
+    if (nxt - cur < FAR)
+        return 0;
+    a->wtarget = nxt;
+    a->wcp = cur + WAIT_STEP;
+    return 1;
+}
+
+/* take segment s, anchored at board tick `anchor` (its first step comes one
+ * interval later); returns the tick of that first step */
+static uint32_t load_exact(struct axis_rt *a, const struct seg *s, uint32_t anchor)
+{
+    uint64_t I = ((uint64_t)s->ivh << 32) | s->iv;
+    int64_t A = ((int64_t)s->addh << 32) | (uint32_t)s->add;
+    uint64_t T = ((uint64_t)anchor << 16) + I;
+    I += A;
+    a->t = (uint32_t)T;
+    a->th = (uint16_t)(T >> 32);
+    a->iv = (uint32_t)I;
+    a->ivh = (uint16_t)(I >> 32);
+    a->add = s->add;
+    a->addh = s->addh;
+    a->left = s->count - 1;
+    a->slow = s->flags & SEG_SLOW;
+    return (uint32_t)(T >> 16);
+}
+
+static void set_fast(uint8_t k, uint8_t on)
+{
+    if (on)
+        GPIOR0 |= _BV(k);
     else
-        START(2, 4);
+        GPIOR0 &= ~_BV(k);
 }
 
-#define CANCEL(N)                                                               \
-    do {                                                                        \
-        if (a->mode == RT_STEP && (TIFR##N & _BV(OCF##N##A)))                   \
-            return 1;                                                           \
-        TCCR##N##A = 0;                                                         \
-        if (a->mode == RT_STEP && (TIFR##N & _BV(OCF##N##A))) {                 \
-            TCCR##N##A = COM_TOGGLE(N); /* rose just now: the ISR ends it */    \
-            return 1;                                                           \
-        }                                                                       \
-        TIMSK##N &= ~_BV(OCIE##N##A);                                           \
-    } while (0)
-
-uint8_t board_step_cancel(uint8_t axis)
+static inline __attribute__((always_inline)) void step_general(uint8_t k)
 {
-    struct axis_rt *a = &stepper_rt[axis];
-    a->head = a->tail;          /* a pending pulse's interrupt then finds nothing more */
+    struct axis_rt *a = &stepper_rt[k];
+    const struct tregs *r = &TR[k];
+    if (a->mode == RT_WAIT) {
+        if (a->wtarget - a->wcp < FAR) {        /* near: arm the rising edge */
+            *r->tccra = COM_TOGGLE;
+            a->mode = RT_STEP;
+            program_rise(a, r, (uint16_t)a->wtarget - 1, 4);
+            set_fast(k, !a->slow);
+        } else {
+            a->wcp += WAIT_STEP;
+            *r->ocr = (uint16_t)a->wcp - 1;
+        }
+        return;
+    }
+    /* a rising edge happened: the falling edge STEP_PULSE_TICKS from now */
+    uint16_t fall = *r->tcnt + STEP_PULSE_TICKS;
+    *r->ocr = fall;
+    if (a->halt) {                              /* cancelled after it rose: this pulse is the last */
+        a->halt = 0;
+        goto stop;
+    }
+    uint8_t far = 0, lead = 4, dir = 0;
+    if (a->left) {
+        a->left--;
+        if (a->slow) {
+            far = slow_advance(a);
+        } else {
+            a->t += a->iv;
+            a->iv += a->add;
+        }
+    } else {
+        uint8_t i = a->next;
+        if (i == a->head) {                     /* nothing more: stop after this pulse */
+stop:
+            wait_fall(r, fall);
+            *r->tccra = 0;
+            *r->timsk &= ~OCIE;
+            a->mode = RT_IDLE;
+            a->event |= EV_EMPTY;
+            wake = 1;
+            set_fast(k, 0);
+            return;
+        }
+        const struct seg *s = &a->q[i];
+        rt_set_next(a, slot_next(i));
+        uint8_t lvl = s->flags & SEG_DIRPIN;
+        if (lvl != a->dirpin) {
+            a->dirpin = lvl;
+            dir = 1;
+            lead = DIR_SETUP_TICKS;
+        }
+        if (s->flags & SEG_SLOW) {
+            /* the anchor is this rising edge: its full tick from the clock */
+            uint32_t c = board_clock();
+            uint32_t anchor = c - (uint16_t)((uint16_t)c - (uint16_t)(a->t >> 16));
+            uint32_t first = load_exact(a, s, anchor);
+            if (first - anchor >= FAR) {
+                far = 1;
+                a->wtarget = first;
+                a->wcp = anchor + WAIT_STEP;
+            }
+        } else {                                /* anchor = the tick of this edge (fraction dropped) */
+            a->t = (a->t & 0xFFFF0000UL) + s->iv;
+            a->iv = s->iv + s->add;
+            a->add = s->add;
+            a->left = s->count - 1;
+            a->slow = 0;
+        }
+    }
+    wait_fall(r, fall);
+    if (dir) {
+        if (a->dirpin)
+            PORTA |= _BV(k);
+        else
+            PORTA &= ~_BV(k);
+    }
+    if (far) {
+        *r->tccra = 0;
+        a->mode = RT_WAIT;
+        *r->ocr = (uint16_t)a->wcp - 1;
+        set_fast(k, 0);
+        return;
+    }
+    program_rise(a, r, (uint16_t)(a->t >> 16) - 1, lead);
+    set_fast(k, !a->slow);
+}
+
+#define STEP_GENERAL(K)                                                         \
+void __vector_step_general_##K(void) __attribute__((signal, used, externally_visible)); \
+void __vector_step_general_##K(void) { step_general(K); }
+
+STUB(0, TIMER1_COMPA_vect)
+STUB(1, TIMER3_COMPA_vect)
+STUB(2, TIMER4_COMPA_vect)
+#define TIFR_1 _SFR_IO_ADDR(TIFR1)
+#define TIFR_3 _SFR_IO_ADDR(TIFR3)
+#define TIFR_4 _SFR_IO_ADDR(TIFR4)
+STEP_FAST(0, 1, TIFR_1, 1, TIFR_3, 2, TIFR_4)
+STEP_FAST(1, 3, TIFR_3, 0, TIFR_1, 2, TIFR_4)
+STEP_FAST(2, 4, TIFR_4, 0, TIFR_1, 1, TIFR_3)
+STEP_GENERAL(0)
+STEP_GENERAL(1)
+STEP_GENERAL(2)
+
+/* start an idle axis on the segment in slot `next`, anchored at `anchor`
+ * (interrupts disabled; the caller checked the first step is at least
+ * START_MARGIN_TICKS ahead) */
+void board_step_start(uint8_t k, uint32_t anchor)
+{
+    struct axis_rt *a = &stepper_rt[k];
+    const struct tregs *r = &TR[k];
+    uint8_t i = a->next;
+    if (i == a->head)
+        return;
+    const struct seg *s = &a->q[i];
+    rt_set_next(a, slot_next(i));
+    uint8_t lvl = s->flags & SEG_DIRPIN;
+    if (lvl != a->dirpin) {
+        a->dirpin = lvl;
+        board_dir(k, lvl ? 1 : 0);
+    }
+    uint32_t first = load_exact(a, s, anchor);
+    a->halt = 0;
+    uint32_t now = board_clock();
+    if (first - now >= FAR) {
+        *r->tccra = 0;
+        a->mode = RT_WAIT;
+        a->wtarget = first;
+        a->wcp = now + WAIT_STEP;
+        *r->ocr = (uint16_t)a->wcp - 1;
+    } else {
+        *r->tccra = COM_TOGGLE;
+        a->mode = RT_STEP;
+        *r->ocr = (uint16_t)first - 1;
+    }
+    *r->tifr = OCF;
+    *r->timsk |= OCIE;
+    set_fast(k, a->mode == RT_STEP && !a->slow);
+}
+
+uint8_t board_step_risen(uint8_t k)
+{
+    return (*TR[k].tifr & OCF) ? 1 : 0;
+}
+
+/* no step of the running segment after the one programmed (interrupts disabled) */
+void board_step_cut(uint8_t k)
+{
+    stepper_rt[k].left = 0;
+    set_fast(k, 0);
+}
+
+uint8_t board_step_cancel(uint8_t k)
+{
+    struct axis_rt *a = &stepper_rt[k];
+    const struct tregs *r = &TR[k];
+    set_fast(k, 0);
     if (a->mode == RT_IDLE)
         return 0;
-    if (axis == 0)
-        CANCEL(1);
-    else if (axis == 1)
-        CANCEL(3);
-    else
-        CANCEL(4);
+    if (a->mode == RT_STEP && (*r->tifr & OCF)) {
+        a->halt = 1;            /* rose: its interrupt ends the pulse and stops */
+        return 1;
+    }
+    *r->tccra = 0;
+    if (a->mode == RT_STEP && (*r->tifr & OCF)) {
+        *r->tccra = COM_TOGGLE; /* rose just now */
+        a->halt = 1;
+        return 1;
+    }
+    *r->timsk &= ~OCIE;
     a->mode = RT_IDLE;
+    a->left++;                  /* the programmed step did not happen (the count of steps made stays right) */
     a->event |= EV_EMPTY;
     return 0;
 }
@@ -446,5 +716,6 @@ void board_init(void)
     GTCCR = 0;
     OCR5A = MS_TICKS - 1;
     TIMSK5 = _BV(OCIE5A);
+    GPIOR0 = 0;                 /* the step interrupts' fast-path bits */
     set_sleep_mode(SLEEP_MODE_IDLE);
 }

@@ -7,10 +7,11 @@
 #ifndef CONFIG_H
 #define CONFIG_H
 
-/* STEP pulse width (high time).  The source names no driver timing; 5-phase
- * pulse/direction drivers typically need >= 1-2 us, so 2.5 us is a safe
- * default.  The ISR holds the pulse at least this long (longer only when
- * another step interrupt delays it). */
+/* STEP pulse width (high time), at least.  The source names no driver
+ * timing; 5-phase pulse/direction drivers typically need >= 1-2 us, so 2.5 us
+ * is a safe minimum.  The interrupt ends the pulse this many ticks after it
+ * starts (2-3 ticks after the rising edge, later when another step interrupt
+ * delays it): the pulses are 4-5 us on the pins. */
 #ifndef STEP_PULSE_TICKS
 #define STEP_PULSE_TICKS 5
 #endif
@@ -40,14 +41,14 @@
 #endif
 
 /* Step rates the board sustains (identity), measured in simavr with
- * hardware/firmware/sim/measure.py and stated with ~15 % margin: one axis
- * ran exactly at 24 000 steps/s, three together at 16 000 each (48 000);
- * see docs/firmware.md, "Measured figures". */
+ * hardware/firmware/sim/measure.py and stated with ~10 % margin: three axes
+ * stepping on the same ticks ran exactly up to 29 600 steps/s each (88 900
+ * in total); see docs/firmware.md, "Measured figures". */
 #ifndef MAX_RATE_AXIS
-#define MAX_RATE_AXIS 20000UL
+#define MAX_RATE_AXIS 27000UL
 #endif
 #ifndef MAX_RATE_TOTAL
-#define MAX_RATE_TOTAL 40000UL
+#define MAX_RATE_TOTAL 80000UL
 #endif
 
 /* A segment that starts an idle axis must have its first step at least this

@@ -87,7 +87,6 @@ static int8_t check_payload(const struct msgdef *d, const uint8_t *p, uint8_t le
         return -1;
     if (d->group >= 0)
         while (pos < len) {
-            stepper_fill();
             if (get_fields(d->kinds + nfix, nk - nfix, p, len, &pos, 0))
                 return -1;
         }
@@ -329,7 +328,6 @@ static uint8_t cmd_queue_steps(struct reply *r, const uint8_t *p, uint8_t len, u
     }
     pos = 0;
     while (pos < len) {
-        stepper_fill();         /* a long frame must not starve the step rings */
         get_fields(kinds, MSG_QUEUE_STEPS_NFIELDS, p, len, &pos, v);
         uint8_t h = v[F_QUEUE_STEPS_HEAD], k = h & 3;
         if (!axis_cfg[k].armed)     /* a final segment came earlier in this frame */
@@ -340,7 +338,7 @@ static uint8_t cmd_queue_steps(struct reply *r, const uint8_t *p, uint8_t len, u
                               (int64_t)v[F_QUEUE_STEPS_ADD], now)
             : FAULT_BAD_SEGMENT;
         if (f) {
-            fault_raise(f, k, now);
+            fault_raise(f, f == FAULT_ESTOP ? -1 : (int8_t)k, now);
             return 0;
         }
     }

@@ -22,8 +22,8 @@ int main(void)
         if (now_ms != ms || board_wake_take()) {
             ms = now_ms;
             frame_poll(ms);
+            fault_poll(board_clock());  /* first: an axis the estop input halted is no underrun */
             stepper_poll();
-            fault_poll(board_clock());
         }
         board_idle();
     }

@@ -34,7 +34,6 @@ static void send(const uint8_t *b, uint8_t n)
 {
     while (n--) {
         while (!board_uart_try_put(*b)) {
-            stepper_fill();     /* the UART drains at 11.5 kB/s: keep the steps fed meanwhile */
             board_idle();
         }
         b++;

@@ -1,6 +1,7 @@
-/* Segment queues and step timing, main-loop side.  Rules mirror
- * hardware/PROTOCOL.md and the Python emulator; the step interrupts only pop
- * precomputed 16-bit compare ticks from the rings this file fills. */
+/* Segment queues, main-loop side: range/rate/limit checks, queueing the
+ * segments into the ring the step interrupt runs (stepper_rt.h),
+ * position/done accounting, arming and stopping.  Rules mirror
+ * hardware/PROTOCOL.md and the Python emulator. */
 #include <math.h>
 #include "board.h"
 #include "config.h"
@@ -9,48 +10,15 @@
 #include "stepper.h"
 #include "stepper_rt.h"
 
-#define SEG_NEG 1
-#define SEG_FINAL 2
-#define SEG_ADD 4
-#define SEG_DIRPIN 8
-#define SEG_RAMP 16               /* a stop ramp: not counted in done */
-
-#define QSLOTS (QUEUE_CAPACITY + 1)
-#define NREC 32
-#define RMASK (RING - 1)
-#define BARRIER() __asm__ __volatile__("" ::: "memory")
 #define MAX_INTERVAL ((uint64_t)1 << 44)
 
-struct seg {                      /* Q12 split: 32-bit ticks + 12-bit fraction */
-    uint32_t ihi;
-    int32_t ahi;
-    uint16_t ifrac, afrac, count;
-    uint8_t flags;
-};
-
-struct run {                      /* a segment's place in the step stream */
-    uint32_t start;
-    uint16_t count;
-    uint8_t flags;
-};
-
 struct feed {
-    struct seg q[QSLOTS];         /* segments not yet expanded */
-    uint8_t qh, qt;
-    struct seg cur;               /* the segment being expanded (cur.count = steps left) */
-    uint8_t have, dirchange, running, final_pushed, dirpin;
-    uint32_t next;                /* tick of cur's next step */
-    uint16_t frac;
-    uint32_t anchor;              /* tick of the last step pushed (or the move_start clock) */
-    uint32_t last_cp;             /* tick of the last compare point pushed */
-    uint32_t spacing;             /* ticks between the last two steps pushed */
-    uint32_t pushed;              /* steps pushed */
-    uint32_t exec;                /* steps executed (unwrapped from the interrupt's 16-bit count) */
-    uint16_t exec16;
-    int32_t pos;                  /* position after the folded runs */
+    uint8_t fold;                 /* oldest slot not yet folded into pos/done */
+    uint8_t final_pushed, started;
+    uint32_t pushed;              /* steps queued since power-up: the next segment's start */
+    uint32_t exec;                /* steps executed (stream index), as of the last account() */
+    int32_t pos;                  /* position after the folded segments */
     uint32_t done;
-    struct run rec[NREC];
-    uint8_t rh, rt;
 };
 
 struct axis_rt stepper_rt[NAXES];
@@ -69,69 +37,81 @@ void stepper_init(void)
         c->max_rate_hz = MAX_RATE_AXIS;
         c->max_accel = 20000000UL;
         c->min_spacing = 1;
-        feed[k].dirpin = 0xFF;
+        stepper_rt[k].dirpin = 0xFF;
+        rt_set_next(&stepper_rt[k], 0);
     }
 }
 
 /* ------------------------------------------------------------ accounting */
 
-static uint8_t qlen(const struct feed *f)
+static uint8_t span(uint8_t from, uint8_t to)
 {
-    int16_t n = (int16_t)f->qh - (int16_t)f->qt;
-    return n < 0 ? n + QSLOTS : n;
+    int16_t n = (int16_t)to - (int16_t)from;
+    return n < 0 ? n + SLOTS : n;
 }
-
-static uint8_t nrec(const struct feed *f) { return (f->rh - f->rt) & (NREC - 1); }
 
 static int32_t signed_count(uint8_t flags, uint32_t n)
 {
     return (flags & SEG_NEG) ? -(int32_t)n : (int32_t)n;
 }
 
-/* steps popped by the interrupt, including the pending compare (interrupts disabled) */
-static uint32_t popped_locked(const struct feed *f, const struct axis_rt *a)
+/* steps executed: the running segment's start + count - left, less the
+ * programmed edge while it has not risen.  Only the snapshot needs the
+ * interrupts off (the slots change only here, in the main loop). */
+static uint32_t exec_now(uint8_t k, uint8_t *pending)
 {
-    uint32_t e = f->exec + (uint16_t)(a->executed - f->exec16);
-    return e + (a->mode == RT_STEP);
+    const struct axis_rt *a = &stepper_rt[k];
+    irqstate_t st = board_irq_save();
+    uint8_t next = a->next, mode = a->mode;
+    uint16_t left = a->left;
+    uint8_t pend = mode == RT_WAIT || (mode == RT_STEP && !board_step_risen(k));
+    board_irq_restore(st);
+    const struct seg *s = &a->q[next == 0 ? SLOTS - 1 : next - 1];
+    *pending = pend;
+    return s->start + s->count - left - pend;
 }
 
-/* fold the steps the interrupt made into position and done */
-static void account(uint8_t k)
+/* fold the steps the interrupt made into position and done; returns 1 when
+ * the programmed edge had not risen yet (at the snapshot) */
+static uint8_t account(uint8_t k)
 {
     struct feed *f = &feed[k];
-    irqstate_t s = board_irq_save();
-    uint16_t e16 = stepper_rt[k].executed;
-    board_irq_restore(s);
-    f->exec += (uint16_t)(e16 - f->exec16);
-    f->exec16 = e16;
-    while (nrec(f)) {
-        struct run *r = &f->rec[f->rt];
-        if (f->exec - r->start < r->count)
+    struct axis_rt *a = &stepper_rt[k];
+    uint8_t pend;
+    f->exec = exec_now(k, &pend);
+    uint8_t head = a->head;
+    while (f->fold != head) {
+        const struct seg *q = &a->q[f->fold];
+        if (f->exec - q->start < q->count)
             break;
-        f->pos += signed_count(r->flags, r->count);
-        if (!(r->flags & SEG_RAMP))
+        f->pos += signed_count(q->flags, q->count);
+        if (!(q->flags & SEG_RAMP))
             f->done++;
-        f->rt = (f->rt + 1) & (NREC - 1);
+        f->fold = slot_next(f->fold);
     }
+    return pend;
 }
 
 int32_t stepper_position(uint8_t k)
 {
     struct feed *f = &feed[k];
+    struct axis_rt *a = &stepper_rt[k];
     account(k);
-    if (!nrec(f))
+    if (f->fold == a->head)
         return f->pos;
-    struct run *r = &f->rec[f->rt];
-    uint32_t n = f->exec - r->start;
-    return f->pos + (n < 0x80000000UL ? signed_count(r->flags, n) : 0);
+    const struct seg *q = &a->q[f->fold];
+    uint32_t n = f->exec - q->start;
+    return f->pos + (n < 0x80000000UL ? signed_count(q->flags, n) : 0);
 }
 
-/* position once every pushed step has run */
-static int32_t position_after_pushed(struct feed *f)
+/* position once every queued step has run */
+static int32_t position_after_pushed(uint8_t k)
 {
+    struct feed *f = &feed[k];
+    struct axis_rt *a = &stepper_rt[k];
     int32_t p = f->pos;
-    for (uint8_t i = f->rt; i != f->rh; i = (i + 1) & (NREC - 1))
-        p += signed_count(f->rec[i].flags, f->rec[i].count);
+    for (uint8_t i = f->fold; i != a->head; i = slot_next(i))
+        p += signed_count(a->q[i].flags, a->q[i].count);
     return p;
 }
 
@@ -150,20 +130,22 @@ uint32_t stepper_done(uint8_t k)
 uint16_t stepper_depth(uint8_t k)
 {
     account(k);
-    return qlen(&feed[k]) + nrec(&feed[k]);
+    return span(feed[k].fold, stepper_rt[k].head);
 }
 
 uint16_t stepper_queued(uint8_t k)
 {
-    uint16_t d = stepper_depth(k);
-    return nrec(&feed[k]) ? d - 1 : d;
+    account(k);
+    irqstate_t s = board_irq_save();
+    uint8_t n = span(stepper_rt[k].next, stepper_rt[k].head);
+    board_irq_restore(s);
+    return n;
 }
 
 uint8_t stepper_active(uint8_t k)
 {
-    const struct feed *f = &feed[k];
     const struct axis_rt *a = &stepper_rt[k];
-    return a->mode != RT_IDLE || a->head != a->tail || f->have || f->qh != f->qt;
+    return a->mode != RT_IDLE || a->next != a->head;
 }
 
 uint8_t stepper_moving(void)
@@ -186,169 +168,28 @@ void stepper_set_position(uint8_t k, int32_t p)
     axis_cfg[k].planned = p;
 }
 
-/* drop the runs (or their parts) beyond step `upto` of the stream; what is cut
- * is a stop, so the cut run does not count as done */
-static void truncate_runs(struct feed *f, uint32_t upto)
-{
-    while (nrec(f)) {
-        uint8_t last = (f->rh - 1) & (NREC - 1);
-        struct run *r = &f->rec[last];
-        if ((int32_t)(upto - r->start) > 0) {
-            if (upto - r->start < r->count) {
-                r->count = upto - r->start;
-                r->flags |= SEG_RAMP;
-            }
-            break;
-        }
-        f->rh = last;
-    }
-    f->pushed = upto;
-}
-
-/* ------------------------------------------------------------ expansion */
-
-static void load(struct feed *f, const struct seg *s)
-{
-    uint16_t g = s->ifrac + s->afrac;
-    f->cur = *s;
-    f->next = f->anchor + s->ihi;
-    f->frac = s->ifrac;
-    f->cur.ihi = s->ihi + s->ahi + (g >> 12);   /* interval of the step after `next` */
-    f->cur.ifrac = g & 0xFFF;
-    f->have = 1;
-    f->dirchange = (f->dirpin != ((s->flags & SEG_DIRPIN) ? 1 : 0));
-    struct run *r = &f->rec[f->rh];
-    r->start = f->pushed;
-    r->count = s->count;
-    r->flags = s->flags;
-    f->rh = (f->rh + 1) & (NREC - 1);
-}
-
-/* expand segments into the ring of axis k while it has room; the inner
- * loop keeps the step arithmetic in registers (it runs once per step) */
-static void fill_axis(uint8_t k)
+/* drop the segments (or their parts) beyond step `upto` of the stream; a
+ * segment cut short is a stop and does not count as done.  The interrupt
+ * must not reach them: called after board_step_cut/cancel, interrupts off */
+static void truncate_runs(uint8_t k, uint32_t upto)
 {
     struct feed *f = &feed[k];
     struct axis_rt *a = &stepper_rt[k];
-    if (!f->running)
-        return;
-    uint8_t h = a->head;
-    uint8_t space = (a->tail - h - 1) & RMASK;
-    while (space) {
-        if (!f->have) {
-            if (f->final_pushed || f->qh == f->qt || nrec(f) == NREC - 1)
-                break;
-            load(f, &f->q[f->qt]);
-            f->qt = (uint8_t)(f->qt + 1) == QSLOTS ? 0 : f->qt + 1;
-        }
-        uint32_t t = f->next;
-        if (t - f->last_cp >= FAR) {            /* a far step: intermediate compare */
-            f->last_cp += WAIT_STEP;
-            a->tick[h] = (uint16_t)f->last_cp;
-            a->ctl[h] = CTL_WAIT;
-            h = (h + 1) & RMASK;
-            space--;
-            continue;
-        }
-        uint8_t c = 0;
-        if (f->dirchange) {
-            f->dirpin = (f->cur.flags & SEG_DIRPIN) ? 1 : 0;
-            c = CTL_DIR | (f->dirpin ? CTL_DIRLVL : 0);
-            f->dirchange = 0;
-        }
-        a->tick[h] = (uint16_t)t;
-        a->ctl[h] = c;
-        h = (h + 1) & RMASK;
-        space--;
-        /* the rest of the segment, as long as the steps are near: in chunks
-         * up to the ring's end, through pointers (this runs once per step) */
-        uint32_t prev = f->anchor, ihi = f->cur.ihi;
-        uint16_t frac = f->frac, ifrac = f->cur.ifrac, left = f->cur.count - 1;
-        uint16_t n = 1;
-        uint8_t add = f->cur.flags & SEG_ADD;
-        int32_t ahi = f->cur.ahi;
-        uint16_t afrac = f->cur.afrac;
-        uint8_t stop = 0;
-        while (left && !stop) {
-            uint8_t chunk = RING - h;
-            if (chunk > space)
-                chunk = space;
-            if (chunk > left)
-                chunk = left;
-            uint16_t *tp = &a->tick[h];
-            uint8_t *cp = &a->ctl[h];
-            uint8_t i = 0;
-            /* compute the step after t; push it while there is room */
-            for (;;) {
-                uint16_t sfr = frac + ifrac;
-                uint32_t nt = t + ihi + (sfr >> 12);
-                frac = sfr & 0xFFF;
-                if (add) {
-                    uint16_t g = ifrac + afrac;
-                    ihi += ahi + (g >> 12);
-                    ifrac = g & 0xFFF;
-                }
-                prev = t;
-                t = nt;
-                if (i == chunk || nt - prev >= FAR) {
-                    stop = 1;   /* t computed, not pushed */
-                    break;
-                }
-                *tp++ = (uint16_t)nt;
-                *cp++ = 0;
-                i++;
-                if (i == chunk && i == left)
-                    break;      /* the segment's last step is pushed */
-                if (i == chunk && (uint8_t)(h + i) == RING && space > i) {
-                    /* the chunk ended at the ring's end: continue from 0 */
-                    break;
-                }
+    while (f->fold != a->head) {
+        uint8_t last = a->head == 0 ? SLOTS - 1 : a->head - 1;
+        struct seg *q = &a->q[last];
+        if ((int32_t)(upto - q->start) > 0) {
+            if (upto - q->start < q->count) {
+                q->count = upto - q->start;
+                q->flags |= SEG_RAMP;
             }
-            h = (h + i) & RMASK;
-            space -= i;
-            left -= i;
-            n += i;
-            if (stop || !space)
-                break;
-            stop = 0;
+            break;
         }
-        /* t is the next unpushed step (if left), prev the last pushed one */
-        f->pushed += n;
-        if (left) {
-            f->spacing = t - prev;
-            f->anchor = f->last_cp = prev;
-            f->next = t;
-            f->frac = frac;
-            f->cur.ihi = ihi;
-            f->cur.ifrac = ifrac;
-            f->cur.count = left;
-        } else {
-            f->spacing = t - prev;
-            f->anchor = f->last_cp = t;
-            f->have = 0;
-            f->final_pushed = f->cur.flags & SEG_FINAL;
-        }
-        BARRIER();
-        a->head = h;
+        a->head = last;
+        if (a->next == a->head + 1 || (a->next == 0 && last == SLOTS - 1))
+            rt_set_next(a, last);   /* a segment taken but not started */
     }
-    BARRIER();
-    a->head = h;
-}
-
-/* refill the rings that are below half full (cheap when none is) */
-void stepper_fill_low(void)
-{
-    for (uint8_t k = 0; k < NAXES; k++) {
-        struct axis_rt *a = &stepper_rt[k];
-        if (((a->tail - a->head - 1) & RMASK) >= RING / 2)
-            fill_axis(k);
-    }
-}
-
-void stepper_fill(void)
-{
-    for (uint8_t k = 0; k < NAXES; k++)
-        fill_axis(k);
+    f->pushed = upto;
 }
 
 /* ------------------------------------------------------------ queueing */
@@ -357,14 +198,13 @@ void stepper_arm(uint32_t clock)
 {
     for (uint8_t k = 0; k < NAXES; k++) {
         struct axis_cfg *c = &axis_cfg[k];
-        struct feed *f = &feed[k];
         c->armed = 1;
         c->tail_tick = clock;
         c->tail_is_step = 0;
         c->stopping = 0;
-        f->anchor = clock;
-        f->final_pushed = 0;
-        f->dirpin = 0xFF;
+        feed[k].final_pushed = 0;
+        feed[k].started = 0;
+        stepper_rt[k].dirpin = 0xFF;
     }
 }
 
@@ -405,42 +245,39 @@ static uint8_t gaps_ok(uint16_t count, uint64_t interval, int64_t add, uint32_t 
         if (ihi + (f >> 12) < S)
             return 0;
         frac = f & 0xFFF;
-        if (!(m & 127))
-            stepper_fill();
     }
     return 1;
 }
 
-static void split(struct seg *s, uint64_t interval, int64_t add)
+
+/* a segment in the interrupt's form (Q12 -> Q16); fast when every interval
+ * is below FAST_MAX ticks */
+static void make_seg(struct seg *s, uint64_t interval, int64_t add)
 {
-    s->ihi = interval >> 12;
-    s->ifrac = interval & 0xFFF;
-    s->ahi = (int32_t)(add >> 12);
-    s->afrac = add & 0xFFF;
-    if (add)
-        s->flags |= SEG_ADD;
+    int64_t last = (int64_t)interval + (int64_t)(s->count - 1) * add;
+    int64_t hi = last > (int64_t)interval ? last : (int64_t)interval;
+    uint64_t I = interval << 4;
+    int64_t A = add * 16;
+    s->iv = (uint32_t)I;
+    s->ivh = (uint16_t)(I >> 32);
+    s->add = (int32_t)(uint32_t)A;
+    s->addh = (int8_t)(A >> 32);
+    if (hi >= ((int64_t)FAST_MAX << 12))
+        s->flags |= SEG_SLOW;
 }
 
-static void qpush(struct feed *f, const struct seg *s)
-{
-    f->q[f->qh] = *s;
-    f->qh = (uint8_t)(f->qh + 1) == QSLOTS ? 0 : f->qh + 1;
-}
-
-/* start an idle axis on its queue (its first step is START_MARGIN ahead) */
-static void kick(uint8_t k)
+/* queue s on axis k (the caller checked there is room) */
+static void qpush(uint8_t k, struct seg *s)
 {
     struct feed *f = &feed[k];
-    f->running = 1;
-    f->last_cp = board_clock();     /* waits count from here: the first compare is < FAR ahead */
-    fill_axis(k);
+    struct axis_rt *a = &stepper_rt[k];
+    uint8_t h = a->head;
+    s->start = f->pushed;
+    f->pushed += s->count;
+    a->q[h] = *s;
     irqstate_t st = board_irq_save();
-    if (fault_inhibit()) {      /* the estop input went down meanwhile */
-        stepper_rt[k].head = stepper_rt[k].tail;
-        f->running = 0;
-    } else {
-        board_step_start(k);
-    }
+    if (!fault_inhibit())       /* the estop input dropped the queue meanwhile: keep it dropped */
+        a->head = slot_next(h);
     board_irq_restore(st);
 }
 
@@ -461,20 +298,30 @@ uint8_t stepper_segment(uint8_t k, uint8_t neg, uint8_t final, uint16_t count,
     s.count = count;
     s.flags = (neg ? SEG_NEG : 0) | (final ? SEG_FINAL : 0) |
               (((neg ? 1 : 0) ^ (c->dir_sign < 0 ? 1 : 0)) ? SEG_DIRPIN : 0);
-    split(&s, interval, add);
+    make_seg(&s, interval, add);
     int64_t total = (int64_t)count * (int64_t)interval + add * (int64_t)((uint32_t)count * (count - 1) / 2);
     uint32_t anchor = c->tail_tick;
+    account(k);
     if (!stepper_active(k)) {
+        if (fault_inhibit())    /* the estop input stopped it (latched at the next poll) */
+            return FAULT_ESTOP;
+        if (f->started)         /* it ran dry before this segment came */
+            return FAULT_UNDERRUN;
         /* the frame's `now` may be a few ms old by this segment: check against the clock */
         if ((int32_t)(anchor + first_gap - board_clock()) < (int32_t)START_MARGIN_TICKS)
             return FAULT_LATE_SEGMENT;
-        f->anchor = anchor;
-        qpush(f, &s);
-        kick(k);
+        qpush(k, &s);
+        irqstate_t st = board_irq_save();
+        if (!fault_inhibit()) {
+            board_step_start(k, anchor);
+            f->started = 1;
+        }
+        board_irq_restore(st);
     } else {
-        qpush(f, &s);
-        fill_axis(k);
+        qpush(k, &s);
     }
+    if (final)
+        f->final_pushed = 1;
     c->planned = (int32_t)end;
     c->tail_tick = anchor + (uint32_t)(total >> 12);
     c->tail_is_step = 1;
@@ -485,7 +332,7 @@ uint8_t stepper_segment(uint8_t k, uint8_t neg, uint8_t final, uint16_t count,
 
 /* ------------------------------------------------------------ stopping */
 
-#define RAMP_PIECES 4
+#define RAMP_PIECES 12
 
 /* tick (after the last kept step) of ramp step j: constant deceleration acc from v */
 static float ramp_tau(float v, float acc, float j)
@@ -506,104 +353,96 @@ static void ramp_piece(struct seg *s, uint16_t c, float i0, float il, float d, u
     }
     s->count = c;
     s->flags = SEG_RAMP;
-    split(s, (uint64_t)(first * 4096.0f), (int64_t)(add * 4096.0f));
-}
-
-/* clear the expansion and the ring of axis k (interrupts disabled) */
-static void drop_pending(struct feed *f, struct axis_rt *a)
-{
-
-    a->head = a->tail;
-    f->qh = f->qt;
-    f->have = 0;
+    make_seg(s, (uint64_t)(first * 4096.0f), (int64_t)(add * 4096.0f));
 }
 
 /* ramp-down of one axis: the step already in the compare unit, then about
- * v^2 / (2 max_accel) more within the limits */
+ * v^2 / (2 max_accel) more within the limits, queued behind it */
 static void decelerate_axis(uint8_t k)
 {
     struct axis_cfg *c = &axis_cfg[k];
     struct feed *f = &feed[k];
     struct axis_rt *a = &stepper_rt[k];
     c->armed = 0;
+    irqstate_t st = board_irq_save();
+    uint8_t mode = a->mode;
+    uint32_t iv = a->iv;
+    uint16_t ivh = a->ivh;
+    uint8_t slow = a->slow;
+    board_irq_restore(st);
     struct seg ramp[RAMP_PIECES];
     uint8_t np = 0;
-    if (a->mode == RT_STEP) {
-        float v = (float)BOARD_CLOCK_HZ / (float)(f->spacing ? f->spacing : 1);
+    if (mode == RT_STEP) {      /* the ramp (float math, interrupts on: the steps go on meanwhile) */
+        float spacing = (slow && ivh) ? 1e9f : (float)(iv >> 16);
+        float v = (float)BOARD_CLOCK_HZ / (spacing >= 1.0f ? spacing : 1.0f);
         if (v > (float)c->max_rate_hz)
             v = (float)c->max_rate_hz;
         float acc = (float)c->max_accel;
         float nf = floorf(v * v / (2.0f * acc));
         uint16_t n = nf > 60000.0f ? 60000 : (uint16_t)nf;
         if (n >= 2) {
-            uint16_t N = n - 1, K = N < RAMP_PIECES ? N : RAMP_PIECES, j0 = 0;
+            /* pieces halving the steps still to go (n/2, n/4, ... 1): the
+             * intervals grow as 1/sqrt(steps to go), so within each piece a
+             * linear change fits them to a few %, up to the last steps */
+            uint16_t N = n - 1, j0 = 0, m = n;
             float t0 = 0.0f;
-            for (uint8_t p = 0; p < K; p++) {
-                uint16_t j1 = (uint16_t)((uint32_t)N * (p + 1) / K);
+            while (j0 < N && np < RAMP_PIECES) {
+                m /= 2;
+                uint16_t j1 = n - m;
+                if (j1 <= j0)
+                    j1 = j0 + 1;
+                if (j1 > N || np == RAMP_PIECES - 1)
+                    j1 = N;
                 float t1 = ramp_tau(v, acc, j1);
                 float i0 = ramp_tau(v, acc, j0 + 1) - t0;
                 float il = t1 - ramp_tau(v, acc, j1 - 1);
                 ramp_piece(&ramp[np++], j1 - j0, i0, il, t1 - t0, c->min_spacing);
                 j0 = j1;
                 t0 = t1;
-                stepper_fill();
             }
         }
     }
-    /* keep the compare already programmed and a few ring entries after it,
-     * so that the interrupt still has steps while the ramp is queued behind
-     * them (an emptied ring would stop the axis: an underrun) */
-    irqstate_t st = board_irq_save();
-    uint8_t mode = a->mode;
-    uint8_t keep = 0;
-    uint16_t tk = a->tick[(a->tail - 1) & RMASK];
+    /* cut and queue the ramp with the interrupts off: the step programmed
+     * now is the last of the old motion, the ramp's first step follows it */
+    st = board_irq_save();
+    mode = a->mode;
+    uint8_t pend = account(k);
+    uint32_t upto = f->exec;
     if (mode == RT_STEP) {
-        uint8_t avail = (a->head - a->tail) & RMASK;
-        for (uint8_t i = a->tail; keep < avail && keep < 24; i = (i + 1) & RMASK) {
-            if (a->ctl[i] & CTL_WAIT)
-                break;
-            tk = a->tick[i];
-            keep++;
-        }
-    }
-    if (mode == RT_WAIT)
+        upto += pend;           /* the programmed step stays (risen or not): the ramp follows it */
+        a->head = a->next;
+        board_step_cut(k);
+        truncate_runs(k, upto);
+    } else {
         board_step_cancel(k);
-    a->head = (a->tail + keep) & RMASK;
-    f->qh = f->qt;
-    f->have = 0;
-    uint32_t upto = popped_locked(f, a) + keep;   /* with the programmed step, if any */
-    board_irq_restore(st);
-    truncate_runs(f, upto);
-    if (mode != RT_STEP) {      /* stopped, or the next step is far away: stop now */
-        f->final_pushed = 1;
-        c->planned = position_after_pushed(f);
-        return;
+        account(k);
+        a->head = a->next;
+        truncate_runs(k, f->exec);
+        a->left = 0;
     }
-    /* then ramp from the last kept step */
-    uint32_t now = board_clock();
-    uint32_t ts = now + (int16_t)(tk - (uint16_t)now);
-    f->anchor = f->last_cp = ts;
-    f->final_pushed = 0;
-    int32_t p1 = position_after_pushed(f);
-    uint8_t neg = f->dirpin ^ (c->dir_sign < 0 ? 1 : 0);
-    int64_t room = neg ? (int64_t)p1 - c->min_steps : (int64_t)c->max_steps - p1;
+    int32_t p1 = position_after_pushed(k);
     uint16_t total = 0;
-    for (uint8_t p = 0; p < np && room > 0; p++) {
-        struct seg *s = &ramp[p];
-        if ((int64_t)s->count > room)
-            s->count = room;
-        room -= s->count;
-        total += s->count;
-        s->flags |= (neg ? SEG_NEG : 0) | (f->dirpin ? SEG_DIRPIN : 0);
-        if (p == np - 1 || room == 0)
-            s->flags |= SEG_FINAL;
-        qpush(f, s);
+    if (mode == RT_STEP) {
+        uint8_t neg = (a->dirpin ? 1 : 0) ^ (c->dir_sign < 0 ? 1 : 0);
+        int64_t room = neg ? (int64_t)p1 - c->min_steps : (int64_t)c->max_steps - p1;
+        for (uint8_t p = 0; p < np && room > 0; p++) {
+            struct seg *s = &ramp[p];
+            if ((int64_t)s->count > room)
+                s->count = room;
+            room -= s->count;
+            total += s->count;
+            s->flags |= (neg ? SEG_NEG : 0) | (a->dirpin ? SEG_DIRPIN : 0);
+            if (p == np - 1 || room == 0)
+                s->flags |= SEG_FINAL;
+            qpush(k, s);
+        }
+        c->planned = p1 + (neg ? -(int32_t)total : (int32_t)total);
+    } else {
+        c->planned = p1;
     }
-    if (!total)
-        f->final_pushed = 1;
-    c->stopping = 1;
-    c->planned = p1 + (neg ? -(int32_t)total : (int32_t)total);
-    fill_axis(k);
+    f->final_pushed = 1;
+    c->stopping = mode == RT_STEP;
+    board_irq_restore(st);
 }
 
 void stepper_decelerate(void)
@@ -616,16 +455,16 @@ void stepper_halt(void)
 {
     for (uint8_t k = 0; k < NAXES; k++) {
         struct feed *f = &feed[k];
-        struct axis_rt *a = &stepper_rt[k];
         irqstate_t st = board_irq_save();
-        uint8_t pending = board_step_cancel(k);  /* 1: a pulse rose, its interrupt counts it */
-        drop_pending(f, a);
-        uint32_t upto = f->exec + (uint16_t)(a->executed - f->exec16) + pending;
-        board_irq_restore(st);
-        truncate_runs(f, upto);
+        board_step_cancel(k);   /* a pulse that rose is counted; its interrupt ends it */
+        account(k);
+        stepper_rt[k].head = stepper_rt[k].next;
+        truncate_runs(k, f->exec);
+        stepper_rt[k].left = 0;
         f->final_pushed = 1;
         axis_cfg[k].armed = 0;
-        axis_cfg[k].planned = position_after_pushed(f);
+        axis_cfg[k].planned = position_after_pushed(k);
+        board_irq_restore(st);
     }
 }
 
@@ -644,7 +483,6 @@ uint8_t stepper_stopping_active(void)
 
 void stepper_poll(void)
 {
-
     for (uint8_t k = 0; k < NAXES; k++) {
         struct feed *f = &feed[k];
         struct axis_rt *a = &stepper_rt[k];
@@ -653,23 +491,20 @@ void stepper_poll(void)
         a->event = 0;
         board_irq_restore(st);
         account(k);
-        if (ev & EV_EMPTY) {
-            f->running = 0;
-            uint8_t starved = f->have || f->qh != f->qt || a->head != a->tail;
-            if (starved || (!f->final_pushed && !axis_cfg[k].stopping)) {
-                st = board_irq_save();
-                drop_pending(f, a);
-                board_irq_restore(st);
-                truncate_runs(f, f->exec);
-                axis_cfg[k].planned = position_after_pushed(f);
-                fault_raise(FAULT_UNDERRUN, k, f->anchor);
-            } else {
-                axis_cfg[k].armed = 0;
-                axis_cfg[k].stopping = 0;
-            }
+        if (!(ev & EV_EMPTY))
+            continue;
+        uint8_t starved = a->next != a->head;
+        if (starved || (!f->final_pushed && !axis_cfg[k].stopping)) {
+            st = board_irq_save();
+            a->head = a->next;
+            account(k);
+            truncate_runs(k, f->exec);
+            axis_cfg[k].planned = position_after_pushed(k);
+            board_irq_restore(st);
+            fault_raise(FAULT_UNDERRUN, k, board_clock());
+        } else {
+            axis_cfg[k].armed = 0;
+            axis_cfg[k].stopping = 0;
         }
-        /* refill when the ring is below half (fewer, longer fills) */
-        if (((a->tail - a->head - 1) & RMASK) >= RING / 2)
-            fill_axis(k);
     }
 }

@@ -1,6 +1,6 @@
 /* Segment queues and step timing, main-loop side: range/rate/limit checks,
- * expanding segments into the step rings (stepper_rt.h) that the board's
- * interrupts execute, position/done accounting, arming and stopping. */
+ * queueing segments into the rings (stepper_rt.h) whose steps the board's
+ * interrupts compute and time, position/done accounting, arming and stopping. */
 #ifndef STEPPER_H
 #define STEPPER_H
 #include <stdint.h>
@@ -39,9 +39,7 @@ uint8_t stepper_segment(uint8_t k, uint8_t neg, uint8_t final, uint16_t count,
 void stepper_arm(uint32_t clock);       /* move_start */
 void stepper_decelerate(void);          /* stop, and every fault but ESTOP */
 void stepper_halt(void);                /* ESTOP: pulses stop at once */
-void stepper_poll(void);                /* accounting, ring refill, events -> faults */
-void stepper_fill(void);                /* keep the step rings full */
-void stepper_fill_low(void);            /* the same for rings below half (cheap; call often) */
+void stepper_poll(void);                /* accounting, events -> faults */
 uint8_t stepper_any_stopping(void);
 uint8_t stepper_stopping_active(void);
 uint32_t stepper_late(void);            /* edges not placed on their tick (diagnostic) */
