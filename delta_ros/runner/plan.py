@@ -74,6 +74,9 @@ def node_parameters(opts: RunOptions) -> dict:
                                         # an emulator sharing a loaded machine with the pipeline
                                         # may see late heartbeats; a real board keeps the default
                                         **({"watchdog_s": 1.0} if opts.mode == "emulated" else {}),
+                                        # the firmware's identity is below the fast circles' step rates:
+                                        # the bridge slows what exceeds them (as --time-scale does)
+                                        **({"time_scale": True} if opts.board == "firmware" else {}),
                                         **({"port": opts.port} if opts.port else {}))
     return params
 

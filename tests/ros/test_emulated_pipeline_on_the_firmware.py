@@ -22,10 +22,6 @@ def _firmware_or_skip():
         pytest.skip(f"the firmware is not built yet: {exc}")
 
 
-# Open: on this loaded machine the first run against the firmware lost the link ("no valid frame
-# for 1 s") during the circle; the circle may also exceed the firmware's step-rate identity limits
-# (then the bridge needs time_scale). Reported, not yet fixed: non-strict xfail, so a pass shows.
-@pytest.mark.xfail(strict=False, reason="firmware: long streamed moves end in an UNDERRUN fault (open)")
 def test_emulated_pipeline_runs_on_the_firmware_in_simavr(ros_context):
     _firmware_or_skip()
     s = run(RunOptions(mode="emulated", board="firmware", robot="3rus", duration_s=1.2, status=False),

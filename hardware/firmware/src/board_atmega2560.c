@@ -195,14 +195,6 @@ uint8_t board_estop_take(void)
     return e;
 }
 
-ISR(INT4_vect)
-{
-    /* stop pulsing at once; the main loop latches the fault */
-    estop_edge = 1;
-    wake = 1;
-    for (uint8_t k = 0; k < 3; k++)
-        board_step_cancel(k);
-}
 
 /* ------------------------------------------------------------ steps */
 
@@ -268,6 +260,8 @@ _Static_assert(offsetof(struct seg, iv) == SEG_O_IV && offsetof(struct seg, add)
                sizeof(struct seg) == SEG_SIZE, "struct seg layout (stepper_rt.h) and the assembly disagree");
 _Static_assert(SEG_SLOW == 8 && _SFR_IO_ADDR(PORTA) == 0x02 && _SFR_IO_ADDR(GPIOR0) == 0x1E,
                "constants of the step handler's assembly");
+#define EIFR_IO 0x1C
+_Static_assert(_SFR_IO_ADDR(EIFR) == EIFR_IO && INTF4 == 4, "EIFR for the step handler's assembly");
 #define STEP_FAST(K, N, TIFR_IO, AX, TIFR_A, BX, TIFR_B)                                             \
 void __vector_step_fast_##K(void) __attribute__((naked, used, externally_visible)); \
 void __vector_step_fast_##K(void)                                               \
@@ -314,7 +308,8 @@ void __vector_step_fast_##K(void)                                               
     "29: sts %[ocr]+1, r27\n\t" "sts %[ocr], r26\n\t"                           \
     /* another axis's edge pending and its next step ordinary?  run it now, */ \
     /* without leaving (saves the exit and entry; the UART waits) */            \
-    "24: sbic %[tifr_a], 1\n\t" "rjmp 40f\n\t"                                  \
+    "24: sbic " XS(EIFR_IO) ", " XS(INTF4) "\n\t" "rjmp 27f\n\t" /* estop first */ \
+    "sbic %[tifr_a], 1\n\t" "rjmp 40f\n\t"                                      \
     "26: sbic %[tifr_b], 1\n\t" "rjmp 41f\n\t"                                  \
     "27: pop r27\n\t" "pop r26\n\t"                                             \
     "pop r25\n\t" "pop r24\n\t" "out __SREG__, r24\n\t" "pop r24\n\t" "reti\n\t" \
@@ -619,7 +614,7 @@ void board_step_cut(uint8_t k)
     set_fast(k, 0);
 }
 
-uint8_t board_step_cancel(uint8_t k)
+static inline __attribute__((always_inline)) uint8_t cancel_axis(uint8_t k)
 {
     struct axis_rt *a = &stepper_rt[k];
     const struct tregs *r = &TR[k];
@@ -641,6 +636,20 @@ uint8_t board_step_cancel(uint8_t k)
     a->left++;                  /* the programmed step did not happen (the count of steps made stays right) */
     a->event |= EV_EMPTY;
     return 0;
+}
+
+uint8_t board_step_cancel(uint8_t k) { return cancel_axis(k); }
+
+/* the estop input: stop pulsing at once (inline, no calls: the compare
+ * units are disconnected within a few dozen cycles); the main loop latches
+ * the fault */
+ISR(INT4_vect)
+{
+    cancel_axis(0);
+    cancel_axis(1);
+    cancel_axis(2);
+    estop_edge = 1;
+    wake = 1;
 }
 
 /* ------------------------------------------------------------ init, idle */
