@@ -9,7 +9,7 @@
     with delta_ros.Pipeline(robot="3rus", follow_path=False, duration_s=60.0) as p:
         p.publish_goal((0.05, 0.0, -0.75))  # a limited straight move to there
         p.wait_for(lambda: p.distance_to((0.05, 0.0, -0.75)) < 1e-3, 30.0, "the goal")
-        print(p.joint_states().position[:3], p.tracking_error())
+        print(p.joint_states().position[:3], p.tracking_error(), p.max_tracking_error())
 
 The nodes run in this process on a background executor thread (or, with
 ``processes=True``, each in its own child process), or — what the runner does,
@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .runner.executor import HotColdExecutor
+from .runner.executor import HotColdExecutor, make_executor
 from .runner.options import RunError, RunOptions
 from .runner.plan import node_names, node_parameters, qualified, ros_args
 from .runner.processes import Children, EmulatorProcess
@@ -141,7 +141,7 @@ class Pipeline:
         if self._given_context is None:
             rclpy.init(context=self.context, args=[])
         self._tmp = tempfile.TemporaryDirectory(prefix="delta_ros_run_")
-        self._executor = HotColdExecutor(self.context)
+        self._executor = make_executor(self.context)
         ns = ros_args(opts, "monitor")
         self.monitor = Monitor(context=self.context, sim_clock=opts.clock == "sim",
                                cli_args=["--ros-args", *ns] if ns else None)
@@ -212,9 +212,10 @@ class Pipeline:
         m = self.monitor
         if not self.opts.processes:
             if wait_for_trajectory and "controller" in self.in_process:
-                self.wait_for(lambda: bool(self.in_process["controller"]._segments), 30.0,
+                self.wait_for(lambda: bool(self.in_process["controller"].trajectory_starts_ns), 30.0,
                               "the controller to take the trajectory")
-            self._add("simulator")
+            # wall clock: the executor's loop ticks the plant on time (when it can)
+            self._executor.set_ticker(self._add("simulator"))
             return
         if "controller" in self.nodes:
             self.wait_for(lambda: m.count_subscribers("joint_states") >= 1
@@ -422,6 +423,18 @@ class Pipeline:
     def tracking_error(self):
         """The latest joint error q − qᵈ (3,) from the controller's tracking_error, or None."""
         return np.array(self.monitor.error_v[-1][:3]) if self.monitor.error_v else None
+
+    def max_tracking_error(self, since_ns: int = 0) -> float | None:
+        """The largest |q − qᵈ| (rad or m) of the controller's tracking_error stamped at or after
+        ``since_ns`` (the robot's clock, e.g. ``sim_stamp_ns()`` when a goal was sent); None before
+        any."""
+        m = self.monitor
+        n = min(len(m.error_t), len(m.error_v))        # (appended by the executor thread)
+        if n == 0:
+            return None
+        t = np.asarray(m.error_t[:n], dtype=np.int64)
+        E = np.abs(np.asarray(m.error_v[:n], dtype=float)[:, :3])[t >= since_ns]
+        return float(E.max()) if E.size else None
 
     def platform_position(self):
         """The latest platform position (3,) from the simulator's platform_pose, or None."""
