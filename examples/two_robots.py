@@ -22,6 +22,9 @@ with delta_ros.Pipeline(robot="3rus", namespace="/robot1", duration_s=1.5) as r1
         delta_ros.Pipeline(robot="3pus", namespace="/robot2", duration_s=1.5) as r2:
     # both are running now (each on its own background executor)
     s1, s2 = r1.wait_done(), r2.wait_done()
+    # robot 2's endpoints reach robot 1's participant by discovery (slower on a loaded machine)
+    r1.wait_for(lambda: r1.monitor.count_publishers("/robot2/clock") >= 1, 30.0,
+                "robot 2's clock in robot 1's graph")
     clocks = sorted(t for t, _ in r1.monitor.get_topic_names_and_types() if t.endswith("clock"))
 
 for s in (s1, s2):
