@@ -1,137 +1,136 @@
-"""Compiled single-state kernel of the mixed-coordinate ODE (numba).
+"""The mixed-coordinate ODE of ONE state in compiled code (numba), written once for every compiled route.
 
 The plant integrates and the controllers evaluate M̄, C̄, ḡ (4.11) once per
 stage and tick; with numpy each evaluation costs ~0.5 ms of call overhead on
-3×3 arrays.  This module computes the same quantities for ONE state in
-compiled loops (≈ 10 µs), from the same definitions:
+3×3 arrays.  ``terms`` computes the same quantities for one state into a
+workspace made once (``workspace``), allocation-free, from the same
+definitions as the numpy reference (``kinematics``, ``model1``/``model2``
+bodies, ``reduced.mixed_matrices``):
 
-    closed-form FK → rod angles → Φ_s, R = [E; −Φ_z⁻¹Φ_a] (3.24), ṡ = R q̇,
-    Ṙ = [0; −Φ_z⁻¹ Φ̇_s R], body Jacobians J (as model1/model2.bodies), then
-    with G = J R and Ġ = J̇ R + J Ṙ per body:
+    closed-form FK (``kinematics.compiled.sphere_fk``) → rod angles → Φ_s
+    (2.18)/(2.49) → R = [E; −Φ_z⁻¹Φ_a] (3.24), ṡ = R q̇ (4.8) →
+    Ṙ = [0; −Φ_z⁻¹ Φ̇_s R] (one LU of Φ_z for both) → body Jacobians J (as
+    model1/model2.bodies), then with G = J R and Ġ = J̇ R + J Ṙ per body:
     M̄ = Σ m GᵀG + G_ωᵀ I G_ω,  C̄ = Σ m GᵀĠ + G_ωᵀ(I Ġ_ω − [Iω]× G_ω),  ḡ = Σ m g G_zᵀ,
 
-which equals Rᵀ M R, Rᵀ(M Ṙ + C R), Rᵀ g.  The tests check it against the
-numpy routes (``reduced.mixed_matrices`` / ``mixed_terms``) to rounding.
-Without numba the callers fall back to those numpy routes.
+which equals Rᵀ M R, Rᵀ(M Ṙ + C R), Rᵀ g.  On top of it, once:
+``accelerate`` (q̈ of (4.12) with disturbance and joint friction) and
+``rk4`` (one classical RK4 step that reuses the start state's terms).  Every
+compiled route calls these: ``kernel``/``acceleration``/``rk4_step`` (one
+state from Python: the plant's and the controllers' backend),
+``sim.compiled_loop`` (one robot, many ticks) and ``sim.batch_kernel`` (N
+robots).  The tests check them against the numpy routes to rounding.
 """
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 import numpy as np
 
 from ..jit import HAVE_NUMBA, njit  # noqa: F401  (HAVE_NUMBA re-exported for the benches)
-from ..kinematics import family
+from ..kinematics import compiled as kc
+from ..kinematics.compiled import (ACTUATOR_CURVE, ELBOW_CURVE, N_PACKED, conditioning, curve_point,  # noqa: F401
+                                   leg_ik_curve, leg_vectors, pack, packed, sphere_fk, to_base)
 
-# the packed parameter vector: where each block starts
-ELBOW_CURVE = 30       # 12 numbers: B(q) = c0 + c_lin q + c_cos cos q + c_sin sin q (leg frame)
-ACTUATOR_CURVE = 42    # 12 numbers: the actuator's centre of mass, in the same form
-N_PACKED = 54
-
-
-def pack(desc) -> np.ndarray:
-    """Description → flat parameter vector for the kernel.
-
-    [spin inertia eᵀ I1 e of the actuator (0: it does not rotate), R, r, L1, L2, m1, m2, mp, g,
-    α (3), I1 (9), I2 (9), elbow curve (12), actuator curve (12)]: the family enters only
-    as data (its ``curve``, ``actuator_curve`` and spin axis), so the kernel has no family branch.
-    """
-    fam = family(desc)
-    axis = fam.actuator_body(desc, np.zeros(3))[3]
-    spin = 0.0 if axis is None else float(axis @ desc.I1_array @ axis)
-    return np.concatenate(([spin, desc.R, desc.r, desc.L1, desc.L2, desc.m1, desc.m2, desc.mp, desc.g],
-                           desc.alpha, desc.I1_array.ravel(), desc.I2_array.ravel(),
-                           fam.curve(desc).ravel(), fam.actuator_curve(desc).ravel()))
-
-
-@lru_cache(maxsize=32)
-def _packed(desc) -> np.ndarray:
-    return pack(desc)
-
-
-def packed(desc) -> np.ndarray:
-    """Cached ``pack`` (writable: numba compiles read-only arrays as another type)."""
-    return _packed(desc)
+# the workspace of one evaluation (``workspace()``), by index
+(W_MB, W_CB, W_GB, W_RM, W_DR, W_AZ, W_X, W_PIV, W_C, W_DBB, W_DDBB, W_DCA, W_DDCA, W_UA, W_UB, W_UAA, W_UAB, W_UBB, W_A, W_B, W_P, W_DP, W_G, W_DG, W_DAB, W_RK, W_MS, W_RHS) = range(28)
 
 
 @njit(cache=True)
-def _mm(A, B):
-    # explicit loops: numba's @ calls BLAS, whose fixed cost dominates at these sizes
-    n, k = A.shape
-    m = B.shape[1]
-    out = np.zeros((n, m))
-    for i in range(n):
-        for l in range(k):
-            a = A[i, l]
-            if a != 0.0:
-                for j in range(m):
-                    out[i, j] += a * B[l, j]
-    return out
+def workspace():
+    """Scratch arrays of one evaluation (made once per robot and reused every stage)."""
+    return (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3),            # M̄, C̄, ḡ
+            np.zeros((12, 3)), np.zeros((12, 3)),                       # R, Ṙ (model 2: the first 6 rows)
+            np.zeros((9, 9)), np.zeros((9, 3)), np.zeros(9, np.int64),  # Φ_z (LU), right-hand sides, pivots
+            np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)),       # sphere centres C, B', B'' (base)
+            np.zeros((3, 3)), np.zeros((3, 3)),                         # actuator CoM c', c'' (base)
+            np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)),  # u_a .. u_bb
+            np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),         # a, b, P, Ṗ
+            np.zeros((3, 3)), np.zeros((3, 3)),                         # G, Ġ of one body
+            np.zeros((2, 3)), np.zeros((8, 3)),                         # ȧ, ḃ; the RK4 stage vectors
+            np.zeros((3, 3)), np.zeros(3))                              # s M̄ and the right-hand side of (4.12)
 
 
 @njit(cache=True)
-def _solve(A, B):
-    """A X = B by Gaussian elimination with partial pivoting (n ≤ 9: LAPACK's call cost dominates)."""
-    n = A.shape[0]
-    M = A.copy()
-    X = B.copy()
-    m = X.shape[1]
+def _lu(A, piv, n):
+    """In-place LU with partial pivoting (the row swaps recorded in piv); False if singular."""
     for c in range(n):
-        piv = c
-        best = abs(M[c, c])
+        k = c
+        best = abs(A[c, c])
         for r in range(c + 1, n):
-            if abs(M[r, c]) > best:
-                best, piv = abs(M[r, c]), r
-        if best == 0.0:
-            X[:, :] = np.nan
-            return X
-        if piv != c:
+            if abs(A[r, c]) > best:
+                best, k = abs(A[r, c]), r
+        piv[c] = k
+        if not best > 0.0:
+            return False
+        if k != c:
             for j in range(n):
-                M[c, j], M[piv, j] = M[piv, j], M[c, j]
-            for j in range(m):
-                X[c, j], X[piv, j] = X[piv, j], X[c, j]
-        inv = 1.0 / M[c, c]
+                A[c, j], A[k, j] = A[k, j], A[c, j]
+        inv = 1.0 / A[c, c]
         for r in range(c + 1, n):
-            f = M[r, c] * inv
+            f = A[r, c] * inv
+            A[r, c] = f
             if f != 0.0:
-                for j in range(c, n):
-                    M[r, j] -= f * M[c, j]
+                for j in range(c + 1, n):
+                    A[r, j] -= f * A[c, j]
+    return True
+
+
+@njit(cache=True)
+def _lu_solve(A, piv, X, n, m):
+    """X ← A⁻¹ X with the factors of ``_lu`` (in place)."""
+    for c in range(n):          # the row swaps first (the factors hold the final row order) ...
+        k = piv[c]
+        if k != c:
+            for j in range(m):
+                X[c, j], X[k, j] = X[k, j], X[c, j]
+    for c in range(n):          # ... then L (unit diagonal), then U
+        for r in range(c + 1, n):
+            f = A[r, c]
+            if f != 0.0:
                 for j in range(m):
                     X[r, j] -= f * X[c, j]
     for c in range(n - 1, -1, -1):
-        inv = 1.0 / M[c, c]
+        inv = 1.0 / A[c, c]
         for j in range(m):
             acc = X[c, j]
             for k in range(c + 1, n):
-                acc -= M[c, k] * X[k, j]
+                acc -= A[c, k] * X[k, j]
             X[c, j] = acc * inv
-    return X
 
 
 @njit(cache=True)
-def _mv(A, x):
-    n, k = A.shape
-    out = np.zeros(n)
-    for i in range(n):
-        acc = 0.0
-        for l in range(k):
-            acc += A[i, l] * x[l]
-        out[i] = acc
-    return out
-
-
-@njit(cache=True)
-def _dot(a, b):
-    acc = 0.0
-    for i in range(a.shape[0]):
-        acc += a[i] * b[i]
-    return acc
+def solve3(M, b, out):
+    """out ← M⁻¹ b for a 3×3 M (Gaussian elimination with partial pivoting, no allocation)."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = M[0, 0], M[0, 1], M[0, 2], M[1, 0], M[1, 1], M[1, 2], \
+        M[2, 0], M[2, 1], M[2, 2]
+    b0, b1, b2 = b[0], b[1], b[2]
+    if abs(a10) > abs(a00) and abs(a10) >= abs(a20):
+        a00, a01, a02, a10, a11, a12, b0, b1 = a10, a11, a12, a00, a01, a02, b1, b0
+    elif abs(a20) > abs(a00):
+        a00, a01, a02, a20, a21, a22, b0, b2 = a20, a21, a22, a00, a01, a02, b2, b0
+    f1, f2 = a10 / a00, a20 / a00
+    a11 -= f1 * a01
+    a12 -= f1 * a02
+    b1 -= f1 * b0
+    a21 -= f2 * a01
+    a22 -= f2 * a02
+    b2 -= f2 * b0
+    if abs(a21) > abs(a11):
+        a11, a12, a21, a22, b1, b2 = a21, a22, a11, a12, b2, b1
+    f = a21 / a11
+    a22 -= f * a12
+    b2 -= f * b1
+    x2 = b2 / a22
+    x1 = (b1 - a12 * x2) / a11
+    out[0] = (b0 - a01 * x1 - a02 * x2) / a00
+    out[1] = x1
+    out[2] = x2
 
 
 @njit(cache=True)
 def _acc_trans(Mb, Cb, gb, m, g, G, dG):
-    """M̄ += m GᵀG, C̄ += m GᵀĠ, ḡ += m g G_z (in place)."""
+    """M̄ += m GᵀG, C̄ += m GᵀĠ, ḡ += m g G_z (a translating body; in place)."""
     for a in range(3):
         gb[a] += m * g * G[2, a]
         for c in range(3):
@@ -144,11 +143,11 @@ def _acc_trans(Mb, Cb, gb, m, g, G, dG):
 
 
 @njit(cache=True)
-def _acc_point(Mb, Cb, gb, m, g, f, dB, ddB, dqi, i):
-    """A point f·B(q_i) moving with joint i only: G = f B' e_iᵀ, Ġ = f B'' q̇_i e_iᵀ."""
-    Mb[i, i] += m * f * f * (dB[0] * dB[0] + dB[1] * dB[1] + dB[2] * dB[2])
-    Cb[i, i] += m * f * f * (dB[0] * ddB[0] + dB[1] * ddB[1] + dB[2] * ddB[2]) * dqi
-    gb[i] += m * g * f * dB[2]
+def _acc_point(Mb, Cb, gb, m, g, dB, ddB, dqi, i):
+    """A point moving with joint i only (velocity B' q̇_i): G = B' e_iᵀ, Ġ = B'' q̇_i e_iᵀ."""
+    Mb[i, i] += m * (dB[0] * dB[0] + dB[1] * dB[1] + dB[2] * dB[2])
+    Cb[i, i] += m * (dB[0] * ddB[0] + dB[1] * ddB[1] + dB[2] * ddB[2]) * dqi
+    gb[i] += m * g * dB[2]
 
 
 @njit(cache=True)
@@ -174,220 +173,258 @@ def _acc_rot(Mb, Cb, I, G, dG, dq):
 
 
 @njit(cache=True)
-def curve_point(p, off, q):
-    """A point of a family curve (packed at p[off:off+12]) and its two q-derivatives, leg frame.
+def terms(p, model, q, dq, ws):
+    """Fill ws with M̄, C̄, ḡ, R, Ṙ (and P, the rod angles) at (q, q̇); returns (ok, cond_active, cond_passive).
 
-    X(q) = c0 + c_lin q + c_cos cos q + c_sin sin q; X' = c_lin − c_cos sin q + c_sin cos q;
-    X'' = −c_cos cos q − c_sin sin q (the family modules' ``curve``).
+    ok is False where FK has no solution or Φ_z is singular (ws then holds no usable terms); the
+    conditioning measures are those of ``kinematics.conditioning`` (max over legs for the active one).
     """
-    c, s = math.cos(q), math.sin(q)
-    X = np.empty(3)
-    dX = np.empty(3)
-    ddX = np.empty(3)
-    for k in range(3):
-        c0, cl, cc, cs = p[off + k], p[off + 3 + k], p[off + 6 + k], p[off + 9 + k]
-        X[k] = c0 + cl * q + cc * c + cs * s
-        dX[k] = cl - cc * s + cs * c
-        ddX[k] = -cc * c - cs * s
-    return X, dX, ddX
+    leg_vectors(p, q, ws[W_C], ws[W_DBB], ws[W_DDBB], ws[W_DCA], ws[W_DDCA])
+    if not sphere_fk(ws[W_C], p[kc.L2], ws[W_P]):
+        return False, np.inf, np.inf
+    cact, cpas = conditioning(p, ws[W_P], ws[W_C], ws[W_DBB])
+    Mb, Cb, gb = ws[W_MB], ws[W_CB], ws[W_GB]
+    Mb[:, :] = 0.0
+    Cb[:, :] = 0.0
+    gb[:] = 0.0
+    ok = _model1(p, q, dq, ws) if model == 1 else _model2(p, dq, ws)
+    return ok, cact, cpas
 
 
 @njit(cache=True)
-def _cross(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def _rod_angles(p, ws):
+    """a_i, b_i from u = A_z(α_i)ᵀ(P − C_i)/L2 (as kinematics.passive_angles) and u's partials, base frame."""
+    L = p[kc.L2]
+    P, C, a, b = ws[W_P], ws[W_C], ws[W_A], ws[W_B]
+    for i in range(3):
+        ca, sa = p[kc.COS_ALPHA + i], p[kc.SIN_ALPHA + i]
+        w0, w1, w2 = P[0] - C[i, 0], P[1] - C[i, 1], P[2] - C[i, 2]
+        u0, u1, u2 = (ca * w0 + sa * w1) / L, (-sa * w0 + ca * w1) / L, w2 / L
+        a[i] = math.atan2(-u2, u0)
+        b[i] = math.asin(min(1.0, max(-1.0, u1)))
+        cA, sA, cB, sB = math.cos(a[i]), math.sin(a[i]), math.cos(b[i]), math.sin(b[i])
+        # ∂u/∂a, ∂u/∂b and the second partials (kinematics.rod_direction)
+        to_base(p, i, -sA * cB, 0.0, -cA * cB, ws[W_UA], i)
+        to_base(p, i, -cA * sB, cB, sA * sB, ws[W_UB], i)
+        to_base(p, i, -cA * cB, 0.0, sA * cB, ws[W_UAA], i)
+        to_base(p, i, sA * sB, 0.0, cA * sB, ws[W_UAB], i)
+        to_base(p, i, -cA * cB, -sB, sA * cB, ws[W_UBB], i)
+
+
+@njit(cache=True)
+def _model1(p, q, dq, ws):
+    """Model 1 (12 coordinates, rods rigid): R, Ṙ from Φ_s of (2.18), then the bodies of model1.bodies."""
+    L = p[kc.L2]
+    _rod_angles(p, ws)
+    Rm, dR, Az, X, piv = ws[W_RM], ws[W_DR], ws[W_AZ], ws[W_X], ws[W_PIV]
+    dBb, ddBb, ua, ub, uaa, uab, ubb = ws[W_DBB], ws[W_DDBB], ws[W_UA], ws[W_UB], ws[W_UAA], ws[W_UAB], ws[W_UBB]
+    # Φ_z (9×9, columns a1..a3, b1..b3, P) and −Φ_a (9×3) as the right-hand side
+    Az[:, :] = 0.0
+    X[:, :] = 0.0
+    for i in range(3):
+        for k in range(3):
+            row = 3 * i + k
+            X[row, i] = dBb[i, k]
+            Az[row, i] = -L * ua[i, k]
+            Az[row, 3 + i] = -L * ub[i, k]
+            Az[row, 6 + k] = 1.0
+    if not _lu(Az, piv, 9):
+        return False
+    _lu_solve(Az, piv, X, 9, 3)
+    Rm[:, :] = 0.0
+    for i in range(3):
+        Rm[i, i] = 1.0
+    for row in range(9):
+        for c in range(3):
+            Rm[3 + row, c] = X[row, c]
+    da, db = ws[W_DAB][0], ws[W_DAB][1]
+    for i in range(3):
+        da[i] = Rm[3 + i, 0] * dq[0] + Rm[3 + i, 1] * dq[1] + Rm[3 + i, 2] * dq[2]
+        db[i] = Rm[6 + i, 0] * dq[0] + Rm[6 + i, 1] * dq[1] + Rm[6 + i, 2] * dq[2]
+    # Ṙ = −Φ_z⁻¹ (Φ̇_s R)
+    for i in range(3):
+        for k in range(3):
+            row = 3 * i + k
+            c_q = -ddBb[i, k] * dq[i]
+            c_a = -L * (uaa[i, k] * da[i] + uab[i, k] * db[i])
+            c_b = -L * (uab[i, k] * da[i] + ubb[i, k] * db[i])
+            for c in range(3):
+                X[row, c] = -(c_q * Rm[i, c] + c_a * Rm[3 + i, c] + c_b * Rm[6 + i, c])
+    _lu_solve(Az, piv, X, 9, 3)
+    dR[:, :] = 0.0
+    for row in range(9):
+        for c in range(3):
+            dR[3 + row, c] = X[row, c]
+    _bodies1(p, dq, da, db, ws)
+    return True
+
+
+@njit(cache=True)
+def _bodies1(p, dq, da, db, ws):
+    """M̄, C̄, ḡ of model 1's bodies: actuators, rods (CoM B + L2/2 u, ω = (ȧ sb, ȧ cb, ḃ)), platform."""
+    m1, m2, mp, g, hL = p[kc.M1], p[kc.M2], p[kc.MP], p[kc.GRAV], 0.5 * p[kc.L2]
+    Mb, Cb, gb, Rm, dR, G, dG = ws[W_MB], ws[W_CB], ws[W_GB], ws[W_RM], ws[W_DR], ws[W_G], ws[W_DG]
+    dBb, ddBb, ua, ub, uaa, uab, ubb = ws[W_DBB], ws[W_DDBB], ws[W_UA], ws[W_UB], ws[W_UAA], ws[W_UAB], ws[W_UBB]
+    I2 = p[kc.I2_AT:kc.I2_AT + 9].reshape(3, 3)
+    b = ws[W_B]
+    for i in range(3):
+        _acc_point(Mb, Cb, gb, m1, g, ws[W_DCA][i], ws[W_DDCA][i], dq[i], i)
+        Mb[i, i] += p[kc.SPIN]                 # actuator spin about its joint axis (ω = q̇ e)
+        # the rod's CoM: the Jacobian columns are sparse, so G = J R and Ġ = J̇ R + J Ṙ written out
+        for k in range(3):
+            for j in range(3):
+                G[k, j] = dBb[i, k] * Rm[i, j] + hL * (ua[i, k] * Rm[3 + i, j] + ub[i, k] * Rm[6 + i, j])
+                dG[k, j] = (ddBb[i, k] * dq[i] * Rm[i, j]
+                            + hL * ((uaa[i, k] * da[i] + uab[i, k] * db[i]) * Rm[3 + i, j]
+                                    + (uab[i, k] * da[i] + ubb[i, k] * db[i]) * Rm[6 + i, j]
+                                    + ua[i, k] * dR[3 + i, j] + ub[i, k] * dR[6 + i, j]))
+        _acc_trans(Mb, Cb, gb, m2, g, G, dG)
+        sb, cb = math.sin(b[i]), math.cos(b[i])
+        for j in range(3):
+            G[0, j] = sb * Rm[3 + i, j]
+            G[1, j] = cb * Rm[3 + i, j]
+            G[2, j] = Rm[6 + i, j]
+            dG[0, j] = cb * db[i] * Rm[3 + i, j] + sb * dR[3 + i, j]
+            dG[1, j] = -sb * db[i] * Rm[3 + i, j] + cb * dR[3 + i, j]
+            dG[2, j] = dR[6 + i, j]
+        _acc_rot(Mb, Cb, I2, G, dG, dq)
+    _acc_trans(Mb, Cb, gb, mp, g, Rm[9:12], dR[9:12])
+
+
+@njit(cache=True)
+def _model2(p, dq, ws):
+    """Model 2 (s = [q, P]): f_i = L2² − |w_i|² (2.49), Φ_P = −2W, Φ_q = diag(2 w_i·B'_i); bodies of model2."""
+    Rm, dR, Az, X, piv, C, P, dP = ws[W_RM], ws[W_DR], ws[W_AZ], ws[W_X], ws[W_PIV], ws[W_C], ws[W_P], ws[W_DP]
+    dBb, ddBb = ws[W_DBB], ws[W_DDBB]
+    for i in range(3):                      # R_P = −Φ_P⁻¹ Φ_q
+        for k in range(3):
+            Az[i, k] = -2.0 * (P[k] - C[i, k])
+            X[i, k] = 0.0
+        X[i, i] = -2.0 * ((P[0] - C[i, 0]) * dBb[i, 0] + (P[1] - C[i, 1]) * dBb[i, 1] + (P[2] - C[i, 2]) * dBb[i, 2])
+    if not _lu(Az, piv, 3):
+        return False
+    _lu_solve(Az, piv, X, 3, 3)
+    Rm[:, :] = 0.0
+    for i in range(3):
+        Rm[i, i] = 1.0
+        for c in range(3):
+            Rm[3 + i, c] = X[i, c]
+    for k in range(3):
+        dP[k] = Rm[3 + k, 0] * dq[0] + Rm[3 + k, 1] * dq[1] + Rm[3 + k, 2] * dq[2]
+    for i in range(3):                      # Ṙ_P = −Φ_P⁻¹ (Φ̇_s R), ẇ_i = Ṗ − B'_i q̇_i
+        w0, w1, w2 = P[0] - C[i, 0], P[1] - C[i, 1], P[2] - C[i, 2]
+        dw0, dw1, dw2 = dP[0] - dBb[i, 0] * dq[i], dP[1] - dBb[i, 1] * dq[i], dP[2] - dBb[i, 2] * dq[i]
+        phq = 2.0 * (dw0 * dBb[i, 0] + dw1 * dBb[i, 1] + dw2 * dBb[i, 2]
+                     + (w0 * ddBb[i, 0] + w1 * ddBb[i, 1] + w2 * ddBb[i, 2]) * dq[i])
+        for c in range(3):
+            acc = phq * Rm[i, c]
+            acc += -2.0 * dw0 * Rm[3, c]
+            acc += -2.0 * dw1 * Rm[4, c]
+            acc += -2.0 * dw2 * Rm[5, c]
+            X[i, c] = -acc
+    _lu_solve(Az, piv, X, 3, 3)
+    dR[:, :] = 0.0
+    for i in range(3):
+        for c in range(3):
+            dR[3 + i, c] = X[i, c]
+    m1, m2, mp, g = p[kc.M1], p[kc.M2], p[kc.MP], p[kc.GRAV]
+    Mb, Cb, gb = ws[W_MB], ws[W_CB], ws[W_GB]
+    for i in range(3):                      # actuators, the rods' B-end halves; the platform with the D halves
+        _acc_point(Mb, Cb, gb, m1, g, ws[W_DCA][i], ws[W_DDCA][i], dq[i], i)
+        _acc_point(Mb, Cb, gb, 0.5 * m2, g, dBb[i], ddBb[i], dq[i], i)
+        Mb[i, i] += p[kc.SPIN]
+    _acc_trans(Mb, Cb, gb, mp + 1.5 * m2, g, Rm[3:6], dR[3:6])
+    return True
+
+
+@njit(cache=True)
+def coordinates(ws, model, q, dq, s, ds):
+    """s, ṡ = R q̇ (4.8) in the model's layout (model 1: [q, a, b, P]; model 2: [q, P]) from filled terms."""
+    n = s.shape[0]
+    Rm = ws[W_RM]
+    for j in range(n):
+        ds[j] = Rm[j, 0] * dq[0] + Rm[j, 1] * dq[1] + Rm[j, 2] * dq[2]
+    for i in range(3):
+        s[i] = q[i]
+        s[n - 3 + i] = ws[W_P][i]
+        if model == 1:
+            s[3 + i] = ws[W_A][i]
+            s[6 + i] = ws[W_B][i]
+
+
+@njit(cache=True)
+def accelerate(ws, dq, tau, scale, d, fric, vc, out):
+    """out ← q̈ = (s M̄)⁻¹ (τ − s (C̄ q̇ + ḡ) − Rᵀ d − b q̇ − f_c tanh(q̇ / v_c)) (4.12), from ws's terms.
+
+    d: the generalized disturbance in the model's layout (n,); fric = [b (3), f_c (3)], v_c > 0
+    (v_c ≤ 0: no friction term).
+    """
+    Mb, Cb, gb, Rm = ws[W_MB], ws[W_CB], ws[W_GB], ws[W_RM]
+    rhs, Ms = ws[W_RHS], ws[W_MS]
+    for i in range(3):
+        dist = 0.0
+        for j in range(d.shape[0]):
+            dist += Rm[j, i] * d[j]
+        acc = tau[i] - scale * (Cb[i, 0] * dq[0] + Cb[i, 1] * dq[1] + Cb[i, 2] * dq[2] + gb[i]) - dist
+        if vc > 0.0:
+            acc -= fric[i] * dq[i] + fric[3 + i] * math.tanh(dq[i] / vc)
+        rhs[i] = acc
+        for j in range(3):
+            Ms[i, j] = scale * Mb[i, j]
+    solve3(Ms, rhs, out)
+
+
+@njit(cache=True)
+def rk4(p, model, q, dq, tau, scale, d3, fric, vc, h, ws):
+    """One classical RK4 step of length h with τ held, in place on (q, q̇); d3 = d at t, t + h/2, t + h.
+
+    ws must hold the terms at the start state (the controller's, or the previous step's end), so a
+    step costs four evaluations; on return it holds those of the end state.  Returns (the worst
+    conditioning over the three later stages and the end state (∞ where one has no terms), and
+    the end state's ``terms`` result (ok, cond_active, cond_passive)).
+    """
+    sc = ws[W_RK]
+    k1, k2, k3, k4, qs, dqs, m2, m3 = sc[0], sc[1], sc[2], sc[3], sc[4], sc[5], sc[6], sc[7]
+    accelerate(ws, dq, tau, scale, d3[0], fric, vc, k1)
+    for i in range(3):
+        qs[i], dqs[i] = q[i] + 0.5 * h * dq[i], dq[i] + 0.5 * h * k1[i]
+    ok, ca, cp = terms(p, model, qs, dqs, ws)
+    worst = max(ca, cp) if ok else np.inf
+    accelerate(ws, dqs, tau, scale, d3[1], fric, vc, k2)
+    for i in range(3):
+        m2[i] = dqs[i]                                  # k2q
+        qs[i], dqs[i] = q[i] + 0.5 * h * m2[i], dq[i] + 0.5 * h * k2[i]
+    ok, ca, cp = terms(p, model, qs, dqs, ws)
+    worst = max(worst, max(ca, cp) if ok else np.inf)
+    accelerate(ws, dqs, tau, scale, d3[1], fric, vc, k3)
+    for i in range(3):
+        m3[i] = dqs[i]                                  # k3q
+        qs[i], dqs[i] = q[i] + h * m3[i], dq[i] + h * k3[i]
+    ok, ca, cp = terms(p, model, qs, dqs, ws)
+    worst = max(worst, max(ca, cp) if ok else np.inf)
+    accelerate(ws, dqs, tau, scale, d3[2], fric, vc, k4)
+    for i in range(3):                                  # k1q = q̇, k4q = dqs
+        qn = q[i] + h / 6.0 * (dq[i] + 2.0 * m2[i] + 2.0 * m3[i] + dqs[i])
+        dq[i] = dq[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        q[i] = qn
+    ok, ca, cp = terms(p, model, q, dq, ws)
+    return max(worst, max(ca, cp) if ok else np.inf), ok, ca, cp
 
 
 @njit(cache=True)
 def kernel(p, model, q, dq):
-    """(M̄, C̄, ḡ, R, s, ṡ, ok, cond_active, cond_passive) at one state.
+    """(M̄, C̄, ḡ, R, s, ṡ, ok, cond_active, cond_passive) at one state (fresh arrays).
 
-    ok is False where FK has no solution; the conditioning measures are those
-    of ``kinematics.conditioning`` (max over legs for the active one).
+    ok is False where FK fails; the conditioning measures are those of ``kinematics.conditioning``.
     """
-    spin = p[0]
-    r, L = p[2], p[4]
-    m1, m2, mp, g = p[5], p[6], p[7], p[8]
-    I2 = p[21:30].reshape(3, 3)
-    Rz = np.zeros((3, 3, 3))
-    for i in range(3):
-        ca, sa = math.cos(p[9 + i]), math.sin(p[9 + i])
-        Rz[i, 0, 0] = ca
-        Rz[i, 0, 1] = -sa
-        Rz[i, 1, 0] = sa
-        Rz[i, 1, 1] = ca
-        Rz[i, 2, 2] = 1.0
-    B = np.zeros((3, 3))
-    dB = np.zeros((3, 3))
-    ddB = np.zeros((3, 3))
-    C = np.zeros((3, 3))
-    dcA = np.zeros((3, 3))
-    ddcA = np.zeros((3, 3))
-    for i in range(3):
-        b0, b1, b2 = curve_point(p, ELBOW_CURVE, q[i])
-        B[i], dB[i], ddB[i] = b0, b1, b2
-        _, dcA[i], ddcA[i] = curve_point(p, ACTUATOR_CURVE, q[i])
-        C[i] = _mv(Rz[i], (b0 - np.array([r, 0.0, 0.0])))
-    # three-sphere intersection (equal radii L), working branch below the centres' plane
-    ex = C[1] - C[0]
-    d = math.sqrt(_dot(ex, ex))
-    ex = ex / d
-    t3 = C[2] - C[0]
-    ii = _dot(ex, t3)
-    ey = t3 - ii * ex
-    j = math.sqrt(_dot(ey, ey))
-    ey = ey / j
-    ez = _cross(ex, ey)
-    x = d / 2.0
-    y = (ii * ii + j * j - 2.0 * ii * x) / (2.0 * j)
-    h2 = L * L - x * x - y * y
-    n_s = 12 if model == 1 else 6
-    Mb = np.zeros((3, 3))
-    Cb = np.zeros((3, 3))
-    gb = np.zeros(3)
-    s = np.zeros(n_s)
-    ds = np.zeros(n_s)
-    if h2 < 0.0:
-        return Mb, Cb, gb, np.zeros((n_s, 3)), s, ds, False, np.inf, np.inf
-    sgn = -1.0 if ez[2] > 0 else 1.0
-    P = C[0] + x * ex + y * ey + sgn * math.sqrt(h2) * ez
-    dBb = np.zeros((3, 3))
-    ddBb = np.zeros((3, 3))
-    dcAb = np.zeros((3, 3))
-    ddcAb = np.zeros((3, 3))
-    for i in range(3):
-        dBb[i] = _mv(Rz[i], dB[i])
-        ddBb[i] = _mv(Rz[i], ddB[i])
-        dcAb[i] = _mv(Rz[i], dcA[i])
-        ddcAb[i] = _mv(Rz[i], ddcA[i])
-    ca_max, cp = _conditioning(P, C, dBb, Rz, L)
-    if model == 1:
-        a = np.zeros(3)
-        b = np.zeros(3)
-        for i in range(3):
-            u = _mv(Rz[i].T.copy(), P - C[i]) / L
-            a[i] = math.atan2(-u[2], u[0])
-            b[i] = math.asin(min(1.0, max(-1.0, u[1])))
-        # rod direction derivatives in the base frame
-        ua = np.zeros((3, 3))
-        ub = np.zeros((3, 3))
-        uaa = np.zeros((3, 3))
-        uab = np.zeros((3, 3))
-        ubb = np.zeros((3, 3))
-        for i in range(3):
-            ca, sa, cb, sb = math.cos(a[i]), math.sin(a[i]), math.cos(b[i]), math.sin(b[i])
-            ua[i] = _mv(Rz[i], np.array([-sa * cb, 0.0, -ca * cb]))
-            ub[i] = _mv(Rz[i], np.array([-ca * sb, cb, sa * sb]))
-            uaa[i] = _mv(Rz[i], np.array([-ca * cb, 0.0, sa * cb]))
-            uab[i] = _mv(Rz[i], np.array([sa * sb, 0.0, ca * sb]))
-            ubb[i] = _mv(Rz[i], np.array([-ca * cb, -sb, sa * cb]))
-        Phi = np.zeros((9, 12))
-        for i in range(3):
-            for k in range(3):
-                Phi[3 * i + k, i] = -dBb[i, k]
-                Phi[3 * i + k, 3 + i] = -L * ua[i, k]
-                Phi[3 * i + k, 6 + i] = -L * ub[i, k]
-                Phi[3 * i + k, 9 + k] = 1.0
-        Rm = np.zeros((12, 3))
-        Rm[0:3, :] = np.eye(3)
-        Rm[3:, :] = -_solve(Phi[:, 3:], Phi[:, 0:3])
-        ds = _mv(Rm, dq)
-        s[0:3], s[3:6], s[6:9], s[9:12] = q, a, b, P
-        da, db = ds[3:6], ds[6:9]
-        dPhi = np.zeros((9, 12))
-        for i in range(3):
-            for k in range(3):
-                dPhi[3 * i + k, i] = -ddBb[i, k] * dq[i]
-                dPhi[3 * i + k, 3 + i] = -L * (uaa[i, k] * da[i] + uab[i, k] * db[i])
-                dPhi[3 * i + k, 6 + i] = -L * (uab[i, k] * da[i] + ubb[i, k] * db[i])
-        dR = np.zeros((12, 3))
-        dR[3:, :] = -_solve(Phi[:, 3:], _mm(dPhi, Rm))
-        # bodies (the Jacobian columns are sparse: write G = J R, Ġ = J̇ R + J Ṙ out)
-        hL = 0.5 * L
-        G = np.empty((3, 3))
-        dG = np.empty((3, 3))
-        for i in range(3):
-            _acc_point(Mb, Cb, gb, m1, g, 1.0, dcAb[i], ddcAb[i], dq[i], i)
-            Mb[i, i] += spin                    # actuator spin about its joint axis (ω = q̇ e)
-            for k in range(3):
-                for j in range(3):
-                    G[k, j] = dBb[i, k] * Rm[i, j] + hL * (ua[i, k] * Rm[3 + i, j] + ub[i, k] * Rm[6 + i, j])
-                    dG[k, j] = (ddBb[i, k] * dq[i] * Rm[i, j]
-                                + hL * ((uaa[i, k] * da[i] + uab[i, k] * db[i]) * Rm[3 + i, j]
-                                        + (uab[i, k] * da[i] + ubb[i, k] * db[i]) * Rm[6 + i, j]
-                                        + ua[i, k] * dR[3 + i, j] + ub[i, k] * dR[6 + i, j]))
-            _acc_trans(Mb, Cb, gb, m2, g, G, dG)
-            sb, cb = math.sin(b[i]), math.cos(b[i])
-            for j in range(3):
-                G[0, j] = sb * Rm[3 + i, j]
-                G[1, j] = cb * Rm[3 + i, j]
-                G[2, j] = Rm[6 + i, j]
-                dG[0, j] = cb * db[i] * Rm[3 + i, j] + sb * dR[3 + i, j]
-                dG[1, j] = -sb * db[i] * Rm[3 + i, j] + cb * dR[3 + i, j]
-                dG[2, j] = dR[6 + i, j]
-            _acc_rot(Mb, Cb, I2, G, dG, dq)
-        _acc_trans(Mb, Cb, gb, mp, g, Rm[9:12], dR[9:12])
-        return Mb, Cb, gb, Rm, s, ds, True, ca_max, cp
-    # model 2: s = [q, P]; f_i = L² − |w_i|², Φ_P = −2 W
-    W = np.zeros((3, 3))
-    for i in range(3):
-        W[i] = P - C[i]
-    Phi = np.zeros((3, 6))
-    for i in range(3):
-        Phi[i, i] = 2.0 * _dot(W[i], dBb[i])
-        Phi[i, 3:6] = -2.0 * W[i]
-    Rm = np.zeros((6, 3))
-    Rm[0:3, :] = np.eye(3)
-    Rm[3:, :] = -_solve(Phi[:, 3:], Phi[:, 0:3])
-    ds = _mv(Rm, dq)
-    s[0:3], s[3:6] = q, P
-    dP = ds[3:6]
-    dPhi = np.zeros((3, 6))
-    for i in range(3):
-        dw = dP - dBb[i] * dq[i]
-        dPhi[i, i] = 2.0 * (_dot(dw, dBb[i]) + _dot(W[i], ddBb[i]) * dq[i])
-        dPhi[i, 3:6] = -2.0 * dw
-    dR = np.zeros((6, 3))
-    dR[3:, :] = -_solve(Phi[:, 3:], _mm(dPhi, Rm))
-    for i in range(3):
-        _acc_point(Mb, Cb, gb, m1, g, 1.0, dcAb[i], ddcAb[i], dq[i], i)
-        _acc_point(Mb, Cb, gb, 0.5 * m2, g, 1.0, dBb[i], ddBb[i], dq[i], i)
-        Mb[i, i] += spin
-    _acc_trans(Mb, Cb, gb, mp + 1.5 * m2, g, Rm[3:6], dR[3:6])
-    return Mb, Cb, gb, Rm, s, ds, True, ca_max, cp
-
-
-@njit(cache=True)
-def _conditioning(P, C, dBb, Rz, L):
-    """As kinematics.conditioning: max active 1/|cos∠(w, B')|, passive max(cond U, 1/cos b)."""
-    U = np.zeros((3, 3))
-    ca_max = 1.0
-    rep = 1.0
-    for i in range(3):
-        w = P - C[i]
-        nw = math.sqrt(_dot(w, w))
-        den = abs(_dot(w, dBb[i]))
-        num = nw * math.sqrt(_dot(dBb[i], dBb[i]))
-        ca_max = max(ca_max, num / den if den > 0 else np.inf)
-        U[i] = w / nw
-        uy = _dot(Rz[i][:, 1], w) / L          # leg-frame y component of the rod direction
-        cb = math.sqrt(max(0.0, 1.0 - uy * uy))
-        rep = max(rep, 1.0 / cb if cb > 0 else np.inf)
-    G = _mm(U, U.T.copy())
-    # extreme eigenvalues of the symmetric 3×3 G (trigonometric solution)
-    p1 = G[0, 1] ** 2 + G[0, 2] ** 2 + G[1, 2] ** 2
-    qm = (G[0, 0] + G[1, 1] + G[2, 2]) / 3.0
-    d0, d1, d2 = G[0, 0] - qm, G[1, 1] - qm, G[2, 2] - qm
-    pp = math.sqrt((d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1) / 6.0)
-    if pp == 0.0:
-        return ca_max, rep
-    b00, b11, b22 = d0 / pp, d1 / pp, d2 / pp
-    b01, b02, b12 = G[0, 1] / pp, G[0, 2] / pp, G[1, 2] / pp
-    detB = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
-    phi = math.acos(min(1.0, max(-1.0, detB / 2.0))) / 3.0
-    hi = qm + 2.0 * pp * math.cos(phi)
-    lo = max(qm + 2.0 * pp * math.cos(phi + 2.0 * math.pi / 3.0), 0.0)
-    cu = math.sqrt(hi / lo) if lo > 0 else np.inf
-    return ca_max, max(cu, rep)
+    ws = workspace()
+    n = 12 if model == 1 else 6
+    s, ds = np.zeros(n), np.zeros(n)
+    ok, ca, cp = terms(p, model, q, dq, ws)
+    if not ok:
+        return ws[W_MB], ws[W_CB], ws[W_GB], np.zeros((n, 3)), s, ds, False, np.inf, np.inf
+    coordinates(ws, model, q, dq, s, ds)
+    return ws[W_MB], ws[W_CB], ws[W_GB], ws[W_RM][:n].copy(), s, ds, True, ca, cp
 
 
 @njit(cache=True)
@@ -397,70 +434,29 @@ def acceleration(p, model, q, dq, tau, scale, d):
     d: generalized disturbance in the model's coordinate layout (n,).  q̈ is NaN
     where FK fails; the conditioning is max(active, passive) of the state.
     """
-    Mb, Cb, gb, Rm, s, ds, ok, ca, cp = kernel(p, model, q, dq)
+    ws = workspace()
+    out = np.full(3, np.nan)
+    ok, ca, cp = terms(p, model, q, dq, ws)
     if not ok:
-        return np.full(3, np.nan), np.inf
-    rhs = (tau - scale * (_mv(Cb, dq) + gb) - _mv(Rm.T.copy(), d)).reshape(3, 1)
-    return _solve(scale * Mb, rhs)[:, 0], max(ca, cp)
+        return out, np.inf
+    accelerate(ws, dq, tau, scale, d, np.zeros(6), 0.0, out)
+    return out, max(ca, cp)
 
 
 @njit(cache=True)
 def rk4_step(p, model, q, dq, tau, scale, d3, h):
-    """One RK4 step of length h with τ held; d3 = d at t, t + h/2, t + h (3, n).
+    """One RK4 step of length h with τ held (``rk4``); d3 = d at t, t + h/2, t + h (3, n).
 
     Returns (q, q̇, worst conditioning over the stages and the end state).
     """
-    k1q = dq
-    k1v, c1 = acceleration(p, model, q, dq, tau, scale, d3[0])
-    k2q = dq + 0.5 * h * k1v
-    k2v, c2 = acceleration(p, model, q + 0.5 * h * k1q, k2q, tau, scale, d3[1])
-    k3q = dq + 0.5 * h * k2v
-    k3v, c3 = acceleration(p, model, q + 0.5 * h * k2q, k3q, tau, scale, d3[1])
-    k4q = dq + h * k3v
-    k4v, c4 = acceleration(p, model, q + h * k3q, k4q, tau, scale, d3[2])
-    qn = q + h / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
-    dqn = dq + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-    out = kernel(p, model, qn, dqn)
-    worst = max(max(c1, c2), max(c3, c4))
-    worst = max(worst, max(out[7], out[8]) if out[6] else np.inf)
-    return qn, dqn, worst
-
-
-@njit(cache=True)
-def leg_ik_curve(p, alpha, P):
-    """Closed-form joint of one leg from the family's curve data: (q, margin) at platform point P.
-
-    With d = D' − c0 (leg frame) the rod closes |d − (B(q) − c0)| = L2.  The
-    actuated point moves on a circle (c_lin = 0, c_cos ⟂ c_sin of equal
-    length: a rotary arm) or on a line (c_cos = c_sin = 0, |c_lin| = 1: a
-    slider); both have two roots and the families take the smaller one:
-    circle  d·c_cos cos q + d·c_sin sin q = K, K = (|d|² + |c_cos|² − L2²)/2,
-            q = atan2(d·c_sin, d·c_cos) − acos(K/ρ), margin 1 − |K/ρ|;
-    line    q = d·c_lin − sqrt((d·c_lin)² − |d|² + L2²), margin = disc/L2².
-    The same joints as the family modules' ``leg_ik`` (tests/core/test_families.py).
-    """
-    off = ELBOW_CURVE
-    r, L = p[2], p[4]
-    ca, sa = math.cos(alpha), math.sin(alpha)
-    d0 = ca * P[0] + sa * P[1] + r - p[off]
-    d1 = -sa * P[0] + ca * P[1] - p[off + 1]
-    d2 = P[2] - p[off + 2]
-    dd = d0 * d0 + d1 * d1 + d2 * d2
-    l0, l1, l2 = p[off + 3], p[off + 4], p[off + 5]
-    if l0 == 0.0 and l1 == 0.0 and l2 == 0.0:     # a circle
-        A = d0 * p[off + 6] + d1 * p[off + 7] + d2 * p[off + 8]
-        Bs = d0 * p[off + 9] + d1 * p[off + 10] + d2 * p[off + 11]
-        rr = p[off + 6] ** 2 + p[off + 7] ** 2 + p[off + 8] ** 2
-        rho = math.hypot(A, Bs)
-        if rho == 0.0:
-            return 0.0, -1.0
-        ratio = 0.5 * (dd + rr - L * L) / rho
-        q = math.atan2(Bs, A) - math.acos(min(1.0, max(-1.0, ratio)))
-        q = (q + math.pi) % (2.0 * math.pi) - math.pi
-        return q, 1.0 - abs(ratio)
-    du = d0 * l0 + d1 * l1 + d2 * l2                   # a line
-    disc = du * du - dd + L * L
-    return du - math.sqrt(max(disc, 0.0)), disc / (L * L)
+    ws = workspace()
+    qn, dqn = q.copy(), dq.copy()
+    ok, ca, cp = terms(p, model, qn, dqn, ws)
+    c1 = max(ca, cp) if ok else np.inf
+    if not ok:
+        return np.full(3, np.nan), np.full(3, np.nan), np.inf
+    worst = rk4(p, model, qn, dqn, tau, scale, d3, np.zeros(6), 0.0, h, ws)[0]
+    return qn, dqn, max(c1, worst)
 
 
 def mixed_matrices_single(desc, model: int, q, dq):

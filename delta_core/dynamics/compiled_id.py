@@ -8,8 +8,8 @@ costs a few µs instead of the ~50 µs of numpy call overhead:
   ``kinematics.rus/pus.leg_ik`` from the family's curve data), the refusals of
   ``kinematics._check`` in the same order (reach, joint limits, assembly
   mode, active then passive conditioning; the conditioning measure is
-  ``compiled._conditioning``, the same as ``kinematics.conditioning``);
-* joint rates (3.4)/(3.6) in the minimal form, the rod angles and their
+  ``kinematics.compiled.conditioning``, as ``kinematics.conditioning``);
+* joint rates (3.4)/(3.6) in the minimal form (``kinematics.compiled.joint_rates``), the rod angles and their
   rates by exact differentiation (``kinematics.passive_angles``);
 * τ_a = Rᵀ(M s̈ + C ṡ + g) (3.29) by legs without forming the matrices, as
   ``newton_euler.model1_tau`` / ``model2_tau``: Newton–Euler forces per body,
@@ -26,9 +26,11 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import InputError, SingularityError, UnreachableError
+from ..jit import HAVE_NUMBA, njit
+from ..kinematics.compiled import (ACTUATOR_CURVE, COS_ALPHA, ELBOW_CURVE, N_PACKED, SIN_ALPHA,  # noqa: F401
+                                   active_conditioning, conditioning, curve_point, joint_rates, leg_ik_curve,
+                                   pack, to_base)
 from . import compiled
-from .compiled import (ACTUATOR_CURVE, ELBOW_CURVE, HAVE_NUMBA, N_PACKED, _conditioning, curve_point,  # noqa: F401
-                       leg_ik_curve, njit, pack)
 
 OK, REACH, LIMITS, ASSEMBLY, ACTIVE, PASSIVE, NONFINITE = range(7)
 # scratch rows of the (N_WORK, 3, 3) work array (leg, xyz)
@@ -46,13 +48,6 @@ def _params(desc) -> np.ndarray:
 
 
 @njit(cache=True)
-def _rot(ca, sa, v0, v1, v2, out):
-    out[0] = ca * v0 - sa * v1
-    out[1] = sa * v0 + ca * v1
-    out[2] = v2
-
-
-@njit(cache=True)
 def _d3(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
@@ -64,7 +59,6 @@ def _legs(p, P, q, work):
     lo, hi = p[LIMITS_AT], p[LIMITS_AT + 1]
     wleg = -1
     for i in range(3):
-        ca, sa = math.cos(p[9 + i]), math.sin(p[9 + i])
         qi, margin = leg_ik_curve(p, p[9 + i], P)       # the family enters as curve data only
         if margin < 0 and wleg < 0:
             wleg = i
@@ -72,11 +66,11 @@ def _legs(p, P, q, work):
         B, dB, ddB = curve_point(p, ELBOW_CURVE, qi)
         for k in range(3):
             work[_B, i, k], work[_DB, i, k], work[_DDB, i, k] = B[k], dB[k], ddB[k]
-        _rot(ca, sa, B[0] - r, B[1], B[2], work[_C, i])
+        to_base(p, i, B[0] - r, B[1], B[2], work[_C], i)
         for k in range(3):
             work[_W, i, k] = P[k] - work[_C, i, k]
-        _rot(ca, sa, dB[0], dB[1], dB[2], work[_DBB, i])
-        _rot(ca, sa, ddB[0], ddB[1], ddB[2], work[_DDBB, i])
+        to_base(p, i, dB[0], dB[1], dB[2], work[_DBB], i)
+        to_base(p, i, ddB[0], ddB[1], ddB[2], work[_DDBB], i)
     if wleg >= 0:
         return REACH, wleg, 0.0
     for i in range(3):
@@ -86,7 +80,7 @@ def _legs(p, P, q, work):
 
 
 @njit(cache=True)
-def _checks(p, P, work, Rz):
+def _checks(p, P, work):
     """Assembly mode and conditioning of a reachable pose within its limits; (code, leg, value)."""
     C = work[_C]
     n0 = (C[1, 1] - C[0, 1]) * (C[2, 2] - C[0, 2]) - (C[1, 2] - C[0, 2]) * (C[2, 1] - C[0, 1])
@@ -95,30 +89,16 @@ def _checks(p, P, work, Rz):
     up = -1.0 if n2 < 0 else 1.0
     if up * ((P[0] - C[0, 0]) * n0 + (P[1] - C[0, 1]) * n1 + (P[2] - C[0, 2]) * n2) >= 0:
         return ASSEMBLY, -1, 0.0
-    ca_max, cp = _conditioning(P, C, work[_DBB], Rz, p[4])
+    ca_max, cp = conditioning(p, P, C, work[_DBB])
     if not (ca_max <= p[LIMITS_AT + 2]):
         W, dBb = work[_W], work[_DBB]
         for i in range(3):
-            den = abs(_d3(W[i], dBb[i]))
-            act = math.sqrt(_d3(W[i], W[i])) * math.sqrt(_d3(dBb[i], dBb[i])) / den if den > 0 else np.inf
+            act = active_conditioning(W[i, 0], W[i, 1], W[i, 2], dBb[i])
             if not (act <= p[LIMITS_AT + 2]):
                 return ACTIVE, i, act
     if not (cp <= p[LIMITS_AT + 3]):
         return PASSIVE, -1, cp
     return OK, -1, 0.0
-
-
-@njit(cache=True)
-def _rates(P, dP, ddP, work, dq, ddq):
-    """q̇, q̈ by (3.4)/(3.6) in the minimal form (as kinematics.joint_rates)."""
-    W, dBb, ddBb = work[_W], work[_DBB], work[_DDBB]
-    for i in range(3):
-        den = _d3(W[i], dBb[i])
-        dq[i] = _d3(W[i], dP) / den
-        dw0 = dP[0] - dBb[i, 0] * dq[i]
-        dw1 = dP[1] - dBb[i, 1] * dq[i]
-        dw2 = dP[2] - dBb[i, 2] * dq[i]
-        ddq[i] = (_d3(W[i], ddP) + dw0 * dw0 + dw1 * dw1 + dw2 * dw2 - _d3(W[i], ddBb[i]) * dq[i] * dq[i]) / den
 
 
 @njit(cache=True)
@@ -163,7 +143,7 @@ def _tau_model1(p, P, dP, ddP, work, q, dq, ddq, tau):
     Uab = np.empty((3, 3))
     Ubb = np.empty((3, 3))
     for i in range(3):
-        ca, sa = math.cos(p[9 + i]), math.sin(p[9 + i])
+        ca, sa = p[COS_ALPHA + i], p[SIN_ALPHA + i]
         B, dB, ddB = work[_B, i], work[_DB, i], work[_DDB, i]
         # u = (D' − B)/L in the leg frame and its rates
         ux = (ca * P[0] + sa * P[1] + r - B[0]) / L
@@ -214,9 +194,9 @@ def _tau_model1(p, P, dP, ddP, work, q, dq, ddq, tau):
         Qa[i] = qa + sB * t0 + cB * t1
         Qb[i] = qb + t2
         cbs[i] = cB
-        _rot(ca, sa, u[0], u[1], u[2], Ub[i])
-        _rot(ca, sa, ua[0], ua[1], ua[2], Uab[i])
-        _rot(ca, sa, ub[0], ub[1], ub[2], Ubb[i])
+        to_base(p, i, u[0], u[1], u[2], Ub, i)
+        to_base(p, i, ua[0], ua[1], ua[2], Uab, i)
+        to_base(p, i, ub[0], ub[1], ub[2], Ubb, i)
     rhs = np.empty(3)
     for k in range(3):
         acc = 0.0
@@ -260,16 +240,7 @@ def _tau_model2(p, ddP, work, q, dq, ddq, tau):
 
 
 @njit(cache=True)
-def _leg_rotations(p):
-    Rz = np.zeros((3, 3, 3))
-    for i in range(3):
-        ca, sa = math.cos(p[9 + i]), math.sin(p[9 + i])
-        Rz[i, 0, 0], Rz[i, 0, 1], Rz[i, 1, 0], Rz[i, 1, 1], Rz[i, 2, 2] = ca, -sa, sa, ca, 1.0
-    return Rz
-
-
-@njit(cache=True)
-def _one(p, model, Rz, P, dP, ddP, work, q, dq, ddq, tau):
+def _one(p, model, P, dP, ddP, work, q, dq, ddq, tau):
     for k in range(3):
         if not (math.isfinite(P[k]) and math.isfinite(dP[k]) and math.isfinite(ddP[k])):
             which = 0.0 if not math.isfinite(P[k]) else (1.0 if not math.isfinite(dP[k]) else 2.0)
@@ -277,10 +248,10 @@ def _one(p, model, Rz, P, dP, ddP, work, q, dq, ddq, tau):
     code, leg, val = _legs(p, P, q, work)
     if code != OK:
         return code, leg, val
-    code, leg, val = _checks(p, P, work, Rz)
+    code, leg, val = _checks(p, P, work)
     if code != OK:
         return code, leg, val
-    _rates(P, dP, ddP, work, dq, ddq)
+    joint_rates(work[_W], work[_DBB], work[_DDBB], dP, ddP, dq, ddq)
     if model == 1:
         _tau_model1(p, P, dP, ddP, work, q, dq, ddq, tau)
     else:
@@ -293,7 +264,7 @@ def point(p, model, P, dP, ddP):
     """(τ (3,), code, leg, value) of one platform sample."""
     work = np.empty((N_WORK, 3, 3))
     q, dq, ddq, tau = np.empty(3), np.empty(3), np.empty(3), np.zeros(3)
-    code, leg, val = _one(p, model, _leg_rotations(p), P, dP, ddP, work, q, dq, ddq, tau)
+    code, leg, val = _one(p, model, P, dP, ddP, work, q, dq, ddq, tau)
     return tau, code, leg, val
 
 
@@ -301,10 +272,9 @@ def point(p, model, P, dP, ddP):
 def batch(p, model, P, dP, ddP, tau):
     """τ of N samples into ``tau`` (N, 3); (first bad sample or −1, code, leg, value)."""
     work = np.empty((N_WORK, 3, 3))
-    Rz = _leg_rotations(p)
     q, dq, ddq = np.empty(3), np.empty(3), np.empty(3)
     for n in range(P.shape[0]):
-        code, leg, val = _one(p, model, Rz, P[n], dP[n], ddP[n], work, q, dq, ddq, tau[n])
+        code, leg, val = _one(p, model, P[n], dP[n], ddP[n], work, q, dq, ddq, tau[n])
         if code != OK:
             return n, code, leg, val
     return -1, OK, -1, 0.0
@@ -319,7 +289,6 @@ def joint_batch(p, model, Q, dQ, ddQ, tau, tau_g):
     joint limits) — where the caller takes the numpy route (and its refusal); −1 when all pass.
     """
     work = np.empty((N_WORK, 3, 3))
-    Rz = _leg_rotations(p)
     qik = np.empty(3)
     for n in range(Q.shape[0]):
         Mb, Cb, gb, _, s, _, ok, ca, cp = compiled.kernel(p, model, Q[n], dQ[n])
@@ -332,7 +301,7 @@ def joint_batch(p, model, Q, dQ, ddQ, tau, tau_g):
         for i in range(3):
             if not abs(qik[i] - Q[n, i]) <= 1e-9:
                 return n
-        code, _, _ = _checks(p, P, work, Rz)
+        code, _, _ = _checks(p, P, work)
         if code != OK:
             return n
         for i in range(3):
@@ -365,7 +334,6 @@ def joint_torques_and_gravity(desc, q, dq, ddq, model: int = 1):
 def joints_batch(p, P, dP, ddP, Q, DQ, DDQ):
     """q, q̇, q̈ (3.4)/(3.6) of N platform samples into Q, DQ, DDQ; the first refused sample or −1."""
     work = np.empty((N_WORK, 3, 3))
-    Rz = _leg_rotations(p)
     for n in range(P.shape[0]):
         for k in range(3):
             if not (math.isfinite(P[n, k]) and math.isfinite(dP[n, k]) and math.isfinite(ddP[n, k])):
@@ -373,10 +341,10 @@ def joints_batch(p, P, dP, ddP, Q, DQ, DDQ):
         code, _, _ = _legs(p, P[n], Q[n], work)
         if code != OK:
             return n
-        code, _, _ = _checks(p, P[n], work, Rz)
+        code, _, _ = _checks(p, P[n], work)
         if code != OK:
             return n
-        _rates(P[n], dP[n], ddP[n], work, DQ[n], DDQ[n])
+        joint_rates(work[_W], work[_DBB], work[_DDBB], dP[n], ddP[n], DQ[n], DDQ[n])
     return -1
 
 

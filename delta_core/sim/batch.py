@@ -7,8 +7,8 @@ N robots along one desired joint trajectory in a single compiled call:
 
     per tick:  measurement (+ noise, optional one-tick delay)
                → control law on the *design* model (PD (4.18), PID (4.26),
-                 SMC (4.45), RBF-SMC (4.58)–(4.63), same code paths as the
-                 controller classes)
+                 SMC (4.45), RBF-SMC (4.58)–(4.63): ``control.laws``, the
+                 compiled form of the controller classes)
                → saturation → RK4 of M̄ q̈ = τ − s·(C̄ q̇ + ḡ) − Rᵀd − τ_f(q̇)
                  (4.12) on each robot's own (perturbed) description
                → record (errors, peak torque) or the whole trajectory.
@@ -32,43 +32,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control import load_gains
-from ..robot import scenario_of
+from ..control.laws import CODES as CONTROLLER_CODES
+from ..control.laws import pack_gains
 from ..errors import InputError
+from ..kinematics.compiled import pack
+from ..robot import scenario_of
 from .batch_kernel import run as _run
-
-CONTROLLER_CODES = {"pd": 0, "pid": 1, "smc": 2, "rbf-smc": 3}
-N_GAINS = 20
 REASONS = ("", "controller: singular or near-singular measured configuration",
            "controller: non-finite torque",
            "plant: singular or near-singular configuration",
            "plant: non-finite state", "platform error above the divergence bound")
 FRICTION_SPEED = 1e-3   # rad/s (m/s): v_c of the smooth Coulomb term tanh(q̇ / v_c)
-
-
-def pack_description(desc) -> np.ndarray:
-    """Description → the kernel's flat parameters (the layout ``batch_kernel`` reads; its own, so that a
-    change of ``dynamics.compiled``'s layout cannot silently break it)."""
-    # batch_kernel's own flag: 1 for a rotary arm (its elbow and actuator formulas), from the family module
-    rotary = 1.0 if desc.kinematics.ACTUATOR_KIND == "rotary" else 0.0
-    return np.concatenate(([rotary, desc.R, desc.r, desc.L1, desc.L2,
-                            desc.m1, desc.m2, desc.mp, desc.g], desc.alpha,
-                           np.asarray(desc.I1, dtype=float).ravel(), np.asarray(desc.I2, dtype=float).ravel()))
-
-
-def pack_gains(controller: str, gains) -> np.ndarray:
-    """Gains object → the kernel's flat vector (layout per controller, see ``_law``)."""
-    g = np.zeros(N_GAINS)
-    if controller in ("pd", "pid"):
-        g[0:3], g[3:6] = gains.kp, gains.kd
-        if controller == "pid":
-            g[6:9] = gains.ki
-    elif controller == "smc":
-        g[0:3], g[3:6], g[6:9] = gains.k_pd, gains.k_s, gains.lam
-        g[9] = 1.0 if gains.switching == "sign" else 0.0
-    else:
-        g[0:3], g[3:6], g[6:9], g[9:12] = gains.k, gains.lam, gains.chi, gains.c
-        g[12], g[13] = gains.eta, gains.gamma
-    return g
 
 
 @dataclass(frozen=True)
@@ -131,7 +105,7 @@ def run_batch(desc, cases, path, duration: float, rate_hz: float = 1000.0, t_fro
     dt, n, t, qd, dqd, ddqd, Pd, P0 = run_setup(desc, path, duration, rate_hz, P0)
     q0 = Plant(desc).initial_state(P0).q
     N = len(cases)
-    pp = np.stack([pack_description(c.plant_desc) for c in cases])
+    pp = np.stack([pack(c.plant_desc) for c in cases])
     ctrl = np.array([CONTROLLER_CODES[c.controller] for c in cases], dtype=np.int64)
     G = np.stack([pack_gains(c.controller, load_gains(c.controller, desc, c.design_model, c.gains)) for c in cases])
     dm = np.array([int(c.design_model) for c in cases], dtype=np.int64)
@@ -144,7 +118,7 @@ def run_batch(desc, cases, path, duration: float, rate_hz: float = 1000.0, t_fro
     nrec = n if record else 1
     Q, DQ, TAU, X = (np.zeros((N, nrec, 3)) for _ in range(4))
     out = np.zeros((N, 7))
-    _run(pack_description(desc), pp, dm, ctrl, G, par, fric, noise, t, qd, dqd, ddqd, Pd, q0, lim, dt,
+    _run(pack(desc), pp, dm, ctrl, G, par, fric, noise, t, qd, dqd, ddqd, Pd, q0, lim, dt,
          record, Q, DQ, TAU, X, out)
     div = out[:, 4] > 0
     reason = tuple(REASONS[int(r)] for r in out[:, 6])

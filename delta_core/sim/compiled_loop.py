@@ -6,12 +6,13 @@ robot integrated by fixed-step RK4 and one of the four built-in controllers
 (PD, PID, SMC, RBF-SMC) — this module runs the same ticks inside one numba
 function, with the same equations taken from the same places:
 
-* the design model's M̄, C̄, ḡ (4.11) and the plant's RK4 step are the
-  compiled kernel's ``kernel`` and ``rk4_step`` (dynamics/compiled.py), as in
-  ``Controller.model_terms`` and the plant's ``integrators.RK4``;
-* the control laws are those of control/computed_torque.py (4.18)/(4.26),
-  sliding_mode.py (4.41)/(4.45) and rbf_sliding_mode.py (4.58)–(4.63),
-  written for one robot in scalar loops, in the same order of operations;
+* the design model's M̄, C̄, ḡ (4.11) and the plant's RK4 step are
+  ``dynamics.compiled.terms`` and ``rk4``, the functions behind the backend's
+  ``kernel`` and ``rk4_step`` that ``Controller.model_terms`` and the plant's
+  ``integrators.RK4`` call;
+* the control laws are ``control.laws.law`` (PD/PID (4.18)/(4.26), SMC
+  (4.41)/(4.45), RBF-SMC (4.58)–(4.63)), the compiled form of the controller
+  classes, in the same order of operations;
 * the refusals (singular measured state, non-finite torque, plant through a
   singular configuration) are the reference's, with the same messages.
 
@@ -25,11 +26,12 @@ import math
 
 import numpy as np
 
+from ..control import laws
 from ..dynamics import compiled
-from ..dynamics.compiled import njit
 from ..errors import SingularityError
+from ..jit import njit
 
-LAWS = {"pd": 0, "pid": 1, "smc": 2, "rbf-smc": 3}
+LAWS = laws.CODES
 OK, DESIGN_SINGULAR, TORQUE_NONFINITE, PLANT_SINGULAR, PLANT_NONFINITE = range(5)
 BLOCK = 100     # ticks per call when a progress callback wants to be told
 
@@ -44,110 +46,6 @@ def eligible(controller, plant) -> bool:
             and type(controller) is REGISTRY.get(getattr(controller, "name", None)))
 
 
-def _gains(controller) -> np.ndarray:
-    """The law's gains as rows of a (5, 3) array (see ``_law``)."""
-    g = controller.gains
-    G = np.zeros((5, 3))
-    if controller.name in ("pd", "pid"):
-        G[0], G[1] = g.kp, g.kd
-        if controller.name == "pid":
-            G[2] = g.ki
-    elif controller.name == "smc":
-        G[0], G[1], G[2] = g.k_pd, g.k_s, g.lam
-        G[3, 0] = 1.0 if g.switching == "sign" else 0.0
-    else:
-        G[0], G[1], G[2], G[3] = g.k, g.lam, g.chi, g.c
-        G[4, 0], G[4, 1] = g.eta, g.gamma
-    return G
-
-
-@njit(cache=True)
-def _mv3(A, x, out):
-    for i in range(3):
-        out[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
-
-
-@njit(cache=True)
-def _law(law, G, M, C, gv, q, dq, qd, dqd, ddqd, dt, I, W, tau):
-    """τ of one robot by the controller ``law`` (its state I / W updated in place)."""
-    a = np.empty(3)
-    b = np.empty(3)
-    Ma = np.empty(3)
-    Cb = np.empty(3)
-    if law <= 1:                                     # PD / PID (4.18), (4.26)
-        for i in range(3):
-            e, de = q[i] - qd[i], dq[i] - dqd[i]
-            acc = -G[1, i] * de - G[0, i] * e
-            if law == 1:
-                I[i] = I[i] + e * dt
-                acc = acc - G[2, i] * I[i]
-            a[i] = ddqd[i] + acc
-        _mv3(M, a, Ma)
-        _mv3(C, dq, Cb)
-        for i in range(3):
-            tau[i] = Ma[i] + Cb[i] + gv[i]
-        return
-    lam = G[2] if law == 2 else G[1]
-    v = np.empty(3)
-    for i in range(3):                               # SMC feed-forward (4.41)
-        e, de = q[i] - qd[i], dq[i] - dqd[i]
-        v[i] = de + lam[i] * e
-        a[i] = ddqd[i] - lam[i] * de
-        b[i] = dqd[i] - lam[i] * e
-    _mv3(M, a, Ma)
-    _mv3(C, b, Cb)
-    if law == 2:                                     # (4.45)
-        for i in range(3):
-            sw = (1.0 if v[i] > 0 else (-1.0 if v[i] < 0 else 0.0)) if G[3, 0] > 0.5 \
-                else (2.0 / np.pi) * math.atan(v[i])
-            tau[i] = Ma[i] + Cb[i] + gv[i] - G[0, i] * v[i] - G[1, i] * sw
-        return
-    eta, gamma = G[4, 0], G[4, 1]                    # RBF-SMC (4.58)-(4.63)
-    sig = np.empty(3)
-    for j in range(3):
-        sig[j] = math.exp(-((v[j] - G[3, j]) ** 2) / G[2, j] ** 2)
-    for i in range(3):
-        h = W[i, 0] * sig[0] + W[i, 1] * sig[1] + W[i, 2] * sig[2]
-        tau[i] = (Ma[i] + Cb[i] + gv[i] - G[0, i] * v[i] - gamma * (2.0 / np.pi) * math.atan(v[i])
-                  + (1.0 + eta) * h)
-    for i in range(3):
-        for j in range(3):
-            W[i, j] = W[i, j] - eta * dt * v[i] * sig[j]
-
-
-@njit(cache=True)
-def _stage1(K, dq, tau, scale, d):
-    """compiled.acceleration from kernel outputs K already at hand (the same expression)."""
-    Mb, Cb, gb, Rm, _, _, ok, ca, cp = K
-    if not ok:
-        return np.full(3, np.nan), np.inf
-    rhs = (tau - scale * (compiled._mv(Cb, dq) + gb) - compiled._mv(Rm.T.copy(), d)).reshape(3, 1)
-    return compiled._solve(scale * Mb, rhs)[:, 0], max(ca, cp)
-
-
-@njit(cache=True)
-def _rk4(p, model, q, dq, tau, scale, d3, h, K):
-    """compiled.rk4_step, with the kernel of the start state given (K) and that of the end returned.
-
-    The start state's kernel is the one the controller used (or the previous step's end), so a
-    tick costs four kernel evaluations instead of six; the arithmetic is rk4_step's.
-    """
-    k1q = dq
-    k1v, c1 = _stage1(K, dq, tau, scale, d3[0])
-    k2q = dq + 0.5 * h * k1v
-    k2v, c2 = compiled.acceleration(p, model, q + 0.5 * h * k1q, k2q, tau, scale, d3[1])
-    k3q = dq + 0.5 * h * k2v
-    k3v, c3 = compiled.acceleration(p, model, q + 0.5 * h * k2q, k3q, tau, scale, d3[1])
-    k4q = dq + h * k3v
-    k4v, c4 = compiled.acceleration(p, model, q + h * k3q, k4q, tau, scale, d3[2])
-    qn = q + h / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
-    dqn = dq + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-    out = compiled.kernel(p, model, qn, dqn)
-    worst = max(max(c1, c2), max(c3, c4))
-    worst = max(worst, max(out[7], out[8]) if out[6] else np.inf)
-    return qn, dqn, worst, out
-
-
 @njit(cache=True)
 def run(p, design, model, law, G, lim, k0, k1, t, qd, dqd, ddqd, D, scale, substeps, dt, st, I, W,
         Q, DQ, TAU, WREC, S, DS):
@@ -155,40 +53,47 @@ def run(p, design, model, law, G, lim, k0, k1, t, qd, dqd, ddqd, D, scale, subst
 
     Returns (code, tick, a, b, P (3,), has P): code OK or the refusal at ``tick`` with its figures.
     lim = [max_cond_active, max_cond_passive, has torque limit, τ_max (3)].  S, DS: the plant
-    model's coordinates of every recorded state (from the kernel the tick evaluates anyway).
+    model's coordinates of every recorded state (from the terms the tick evaluates anyway).
     """
     q = st[0:3].copy()
     dq = st[3:6].copy()
     tau = np.empty(3)
     tsat = np.empty(3)
     P = np.zeros(3)
+    fric = np.zeros(6)
     n = t.shape[0]
     max_cond = max(lim[0], lim[1])
     h = dt / substeps
-    KM = compiled.kernel(p, model, q, dq)            # the plant model at the current state
+    wsp = compiled.workspace()                       # the plant model at the current state
+    wsd = wsp if design == model else compiled.workspace()
+    okp, cap, cpp = compiled.terms(p, model, q, dq, wsp)
     for k in range(k0, k1):
         tk = t[k]
         dtc = 0.0 if st[7] > 0.5 else tk - st[6]
         st[6], st[7] = tk, 0.0
-        KD = KM if design == model else compiled.kernel(p, design, q, dq)
-        M, C, gv, _, s, _, ok, ca, cp = KD
+        if design == model:                          # the design terms are the plant's at this state
+            ok, ca, cp = okp, cap, cpp
+        else:
+            ok, ca, cp = compiled.terms(p, design, q, dq, wsd)
         if not (ok and ca <= lim[0] and cp <= lim[1]):
             if ok:
-                P[:] = s[s.shape[0] - 3:]
+                P[:] = wsd[compiled.W_P]
             return DESIGN_SINGULAR, k, ca, cp, P, 1.0 if ok else 0.0
-        _law(law, G, M, C, gv, q, dq, qd[k], dqd[k], ddqd[k], dtc, I, W, tau)
+        laws.law(law, G, wsd[compiled.W_MB], wsd[compiled.W_CB], wsd[compiled.W_GB], q, dq, qd[k], dqd[k],
+                 ddqd[k], dtc, I, W, tau)
         if not math.isfinite(tau[0] + tau[1] + tau[2]):
             return TORQUE_NONFINITE, k, 0.0, 0.0, P, 0.0
         for i in range(3):
             tsat[i] = min(max(tau[i], -lim[3 + i]), lim[3 + i]) if lim[2] > 0.5 else tau[i]
             Q[k, i], DQ[k, i], TAU[k, i] = q[i], dq[i], tsat[i]
         WREC[k] = W
-        S[k] = KM[4]
-        DS[k] = KM[5]
+        compiled.coordinates(wsp, model, q, dq, S[k], DS[k])
         if k + 1 < n:
             tt = tk
             for j in range(substeps):
-                q, dq, worst, KM = _rk4(p, model, q, dq, tsat, scale, D[k, j], h, KM)
+                c1 = max(cap, cpp) if okp else np.inf
+                worst, okp, cap, cpp = compiled.rk4(p, model, q, dq, tsat, scale, D[k, j], fric, 0.0, h, wsp)
+                worst = max(c1, worst)
                 if not worst <= max_cond:
                     return PLANT_SINGULAR, k, tt + h, worst, P, 0.0
                 tt = tt + h
@@ -261,7 +166,7 @@ def run_ticks(desc, controller, plant, t, qd, dqd, ddqd, q0, progress=None):
     S, DS = np.empty((n, plant._n)), np.empty((n, plant._n))
     controller.reset()
     p = compiled.packed(desc)
-    G = _gains(controller)
+    G = laws.pack_gains(controller.name, controller.gains)
     law = LAWS[controller.name]
     qd, dqd, ddqd = (np.ascontiguousarray(a, dtype=float) for a in (qd, dqd, ddqd))
     step = n if progress is None else BLOCK

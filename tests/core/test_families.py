@@ -134,8 +134,7 @@ def test_the_drawing_segments_are_finite_leg_frame_points(key):
 # a branch on the family: `family == ...`, `== "rus"`, `"pus" if`, a `rus` flag
 BRANCH = re.compile(r"""family\s*[!=]=|[!=]=\s*["'](rus|pus)["']|["'](rus|pus)["']\s+(if|else)\b|\bif\s+rus\b|\brus\s*=[^=]""")
 FAMILY_MODULES = {ROOT / "delta_core" / "kinematics" / f"{k}.py" for k in FAMILIES}
-# known and open (issue 10): the study's N-robot kernel still reads a rotary flag of its own packing
-NOT_YET = {ROOT / "delta_core" / "sim" / "batch_kernel.py"}
+NOT_YET: set = set()      # files allowed a family branch for now (issue 10: none left)
 
 
 def test_no_family_branch_outside_the_family_modules():
