@@ -44,6 +44,17 @@ def _cpu(fn, repeat):
     return statistics.median(out), res
 
 
+def warm_up(desc, path, plant) -> None:
+    """Compile (or load from numba's cache) everything the timed runs call, before any timing.
+
+    Both routes: the compiled loop (``compiled_loop.run`` + the laws) and the Python tick loop, whose
+    controllers and plant call the single-state kernels (``kernel``, ``rk4_step``) from Python.
+    """
+    for c in CONTROLLERS:
+        for cl in (True, False):
+            simulate(desc, make_controller(c, desc), path, 0.01, RATE_HZ, plant=plant, compiled_loop=cl)
+
+
 def main() -> None:
     try:
         from .pinocchio_bench import pinocchio_id_seconds
@@ -57,7 +68,7 @@ def main() -> None:
         d = load_robot(name)
         path = reference(d)
         plant = Plant.perturbed(d)
-        simulate(d, make_controller("pd", d), path, 0.01, RATE_HZ, plant=plant)     # warm-up (numba cache)
+        warm_up(d, path, plant)
         for c in CONTROLLERS:
             t_fast, fast = _cpu(lambda: simulate(d, make_controller(c, d), path, DURATION_S, RATE_HZ,
                                                  plant=plant), 3)

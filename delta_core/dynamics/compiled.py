@@ -33,7 +33,7 @@ from ..kinematics.compiled import (ACTUATOR_CURVE, ELBOW_CURVE, N_PACKED, condit
                                    leg_ik_curve, leg_vectors, pack, packed, sphere_fk, to_base)
 
 # the workspace of one evaluation (``workspace()``), by index
-(W_MB, W_CB, W_GB, W_RM, W_DR, W_AZ, W_X, W_PIV, W_C, W_DBB, W_DDBB, W_DCA, W_DDCA, W_UA, W_UB, W_UAA, W_UAB, W_UBB, W_A, W_B, W_P, W_DP, W_G, W_DG, W_DAB, W_RK, W_MS, W_RHS) = range(28)
+(W_MB, W_CB, W_GB, W_RM, W_DR, W_AZ, W_X, W_PIV, W_C, W_DBB, W_DDBB, W_DCA, W_DDCA, W_UA, W_UB, W_UAA, W_UAB, W_UBB, W_A, W_B, W_P, W_DP, W_G, W_DG, W_DAB, W_RK, W_MS, W_RHS, W_H) = range(29)
 
 
 @njit(cache=True)
@@ -48,7 +48,8 @@ def workspace():
             np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),         # a, b, P, Ṗ
             np.zeros((3, 3)), np.zeros((3, 3)),                         # G, Ġ of one body
             np.zeros((2, 3)), np.zeros((8, 3)),                         # ȧ, ḃ; the RK4 stage vectors
-            np.zeros((3, 3)), np.zeros(3))                              # s M̄ and the right-hand side of (4.12)
+            np.zeros((3, 3)), np.zeros(3),                              # s M̄ and the right-hand side of (4.12)
+            np.zeros(3))                                                # C̄ q̇
 
 
 @njit(cache=True)
@@ -173,21 +174,28 @@ def _acc_rot(Mb, Cb, I, G, dG, dq):
 
 
 @njit(cache=True)
-def terms(p, model, q, dq, ws):
-    """Fill ws with M̄, C̄, ḡ, R, Ṙ (and P, the rod angles) at (q, q̇); returns (ok, cond_active, cond_passive).
+def terms(p, model, q, dq, ws, full):
+    """Fill ws with M̄, C̄, ḡ, C̄ q̇, R, Ṙ (and P, the rod angles) at (q, q̇); returns (ok, cond_active, cond_passive).
 
-    ok is False where FK has no solution or Φ_z is singular (ws then holds no usable terms); the
-    conditioning measures are those of ``kinematics.conditioning`` (max over legs for the active one).
+    full=False: C̄ q̇ without C̄ and Ṙ (model 1; what the plant's RK4 stages need): from
+    s̈₀ = Ṙ q̇ = −Φ_z⁻¹ Φ̇_s ṡ and per body Ġ q̇ = J̇ ṡ + J s̈₀, a third cheaper.  ok is False where
+    FK has no solution or Φ_z is singular (ws then holds no usable terms); the conditioning
+    measures are those of ``kinematics.conditioning`` (max over legs for the active one).
     """
     leg_vectors(p, q, ws[W_C], ws[W_DBB], ws[W_DDBB], ws[W_DCA], ws[W_DDCA])
     if not sphere_fk(ws[W_C], p[kc.L2], ws[W_P]):
         return False, np.inf, np.inf
     cact, cpas = conditioning(p, ws[W_P], ws[W_C], ws[W_DBB])
-    Mb, Cb, gb = ws[W_MB], ws[W_CB], ws[W_GB]
+    Mb, Cb, gb, hv = ws[W_MB], ws[W_CB], ws[W_GB], ws[W_H]
     Mb[:, :] = 0.0
     Cb[:, :] = 0.0
     gb[:] = 0.0
-    ok = _model1(p, q, dq, ws) if model == 1 else _model2(p, dq, ws)
+    hv[:] = 0.0
+    full = full or model == 2                # model 2's C̄ is cheap: always the matrix
+    ok = _model1(p, q, dq, ws, full) if model == 1 else _model2(p, dq, ws)
+    if ok and full:
+        for i in range(3):
+            hv[i] = Cb[i, 0] * dq[0] + Cb[i, 1] * dq[1] + Cb[i, 2] * dq[2]
     return ok, cact, cpas
 
 
@@ -212,7 +220,7 @@ def _rod_angles(p, ws):
 
 
 @njit(cache=True)
-def _model1(p, q, dq, ws):
+def _model1(p, q, dq, ws, full):
     """Model 1 (12 coordinates, rods rigid): R, Ṙ from Φ_s of (2.18), then the bodies of model1.bodies."""
     L = p[kc.L2]
     _rod_angles(p, ws)
@@ -241,6 +249,9 @@ def _model1(p, q, dq, ws):
     for i in range(3):
         da[i] = Rm[3 + i, 0] * dq[0] + Rm[3 + i, 1] * dq[1] + Rm[3 + i, 2] * dq[2]
         db[i] = Rm[6 + i, 0] * dq[0] + Rm[6 + i, 1] * dq[1] + Rm[6 + i, 2] * dq[2]
+    if not full:
+        _velocity_product1(p, dq, da, db, ws)
+        return True
     # Ṙ = −Φ_z⁻¹ (Φ̇_s R)
     for i in range(3):
         for k in range(3):
@@ -289,6 +300,78 @@ def _bodies1(p, dq, da, db, ws):
             dG[2, j] = dR[6 + i, j]
         _acc_rot(Mb, Cb, I2, G, dG, dq)
     _acc_trans(Mb, Cb, gb, mp, g, Rm[9:12], dR[9:12])
+
+
+@njit(cache=True)
+def _velocity_product1(p, dq, da, db, ws):
+    """M̄, ḡ and C̄ q̇ of model 1 without Ṙ: s̈₀ = −Φ_z⁻¹ Φ̇_s ṡ, then per body m Gᵀ(Ġ q̇) and the Euler term."""
+    L, m1, m2, mp, g, hL = p[kc.L2], p[kc.M1], p[kc.M2], p[kc.MP], p[kc.GRAV], 0.5 * p[kc.L2]
+    Mb, gb, hv, Rm, Az, X, piv, G = ws[W_MB], ws[W_GB], ws[W_H], ws[W_RM], ws[W_AZ], ws[W_X], ws[W_PIV], ws[W_G]
+    dBb, ddBb, ua, ub, uaa, uab, ubb = ws[W_DBB], ws[W_DDBB], ws[W_UA], ws[W_UB], ws[W_UAA], ws[W_UAB], ws[W_UBB]
+    for i in range(3):                      # Φ̇_s ṡ, leg i rows x, y, z (its columns q_i, a_i, b_i)
+        for k in range(3):
+            X[3 * i + k, 0] = (ddBb[i, k] * dq[i] * dq[i] + L * (uaa[i, k] * da[i] + uab[i, k] * db[i]) * da[i]
+                               + L * (uab[i, k] * da[i] + ubb[i, k] * db[i]) * db[i])
+    _lu_solve(Az, piv, X, 9, 1)             # column 0: s̈₀ of [a, b, P]
+    I2 = p[kc.I2_AT:kc.I2_AT + 9].reshape(3, 3)
+    b = ws[W_B]
+    v = np.empty(3)
+    for i in range(3):
+        dda, ddb = X[i, 0], X[3 + i, 0]
+        dca, ddca = ws[W_DCA][i], ws[W_DDCA][i]
+        Mb[i, i] += m1 * (dca[0] * dca[0] + dca[1] * dca[1] + dca[2] * dca[2]) + p[kc.SPIN]
+        hv[i] += m1 * (dca[0] * ddca[0] + dca[1] * ddca[1] + dca[2] * ddca[2]) * dq[i] * dq[i]
+        gb[i] += m1 * g * dca[2]
+        for k in range(3):                  # the rod's CoM B + L2/2 u: G = J R and Ġ q̇ = J̇ ṡ + J s̈₀
+            for j in range(3):
+                G[k, j] = dBb[i, k] * Rm[i, j] + hL * (ua[i, k] * Rm[3 + i, j] + ub[i, k] * Rm[6 + i, j])
+            v[k] = (ddBb[i, k] * dq[i] * dq[i]
+                    + hL * ((uaa[i, k] * da[i] + uab[i, k] * db[i]) * da[i]
+                            + (uab[i, k] * da[i] + ubb[i, k] * db[i]) * db[i] + ua[i, k] * dda + ub[i, k] * ddb))
+        _acc_trans_h(Mb, gb, hv, m2, g, G, v)
+        sb, cb = math.sin(b[i]), math.cos(b[i])
+        for j in range(3):                  # the rod's body-frame ω = (ȧ sb, ȧ cb, ḃ)
+            G[0, j] = sb * Rm[3 + i, j]
+            G[1, j] = cb * Rm[3 + i, j]
+            G[2, j] = Rm[6 + i, j]
+        v[0] = cb * db[i] * da[i] + sb * dda
+        v[1] = -sb * db[i] * da[i] + cb * dda
+        v[2] = ddb
+        _acc_rot_h(Mb, hv, I2, G, v, dq)
+    for k in range(3):
+        v[k] = X[6 + k, 0]
+    _acc_trans_h(Mb, gb, hv, mp, g, Rm[9:12], v)
+
+
+@njit(cache=True)
+def _acc_trans_h(Mb, gb, hv, m, g, G, v):
+    """M̄ += m GᵀG, C̄ q̇ += m Gᵀ v (v = Ġ q̇), ḡ += m g G_z (a translating body; in place)."""
+    for a in range(3):
+        gb[a] += m * g * G[2, a]
+        hv[a] += m * (G[0, a] * v[0] + G[1, a] * v[1] + G[2, a] * v[2])
+        for c in range(3):
+            Mb[a, c] += m * (G[0, a] * G[0, c] + G[1, a] * G[1, c] + G[2, a] * G[2, c])
+
+
+@njit(cache=True)
+def _acc_rot_h(Mb, hv, I, G, al, dq):
+    """M̄ += GᵀIG, C̄ q̇ += Gᵀ(I α₀ + ω × Iω) with ω = G q̇, α₀ = Ġ q̇ (body frame, in place)."""
+    w0 = G[0, 0] * dq[0] + G[0, 1] * dq[1] + G[0, 2] * dq[2]
+    w1 = G[1, 0] * dq[0] + G[1, 1] * dq[1] + G[1, 2] * dq[2]
+    w2 = G[2, 0] * dq[0] + G[2, 1] * dq[1] + G[2, 2] * dq[2]
+    v0 = I[0, 0] * w0 + I[0, 1] * w1 + I[0, 2] * w2
+    v1 = I[1, 0] * w0 + I[1, 1] * w1 + I[1, 2] * w2
+    v2 = I[2, 0] * w0 + I[2, 1] * w1 + I[2, 2] * w2
+    t0 = I[0, 0] * al[0] + I[0, 1] * al[1] + I[0, 2] * al[2] + (w1 * v2 - w2 * v1)
+    t1 = I[1, 0] * al[0] + I[1, 1] * al[1] + I[1, 2] * al[2] + (w2 * v0 - w0 * v2)
+    t2 = I[2, 0] * al[0] + I[2, 1] * al[1] + I[2, 2] * al[2] + (w0 * v1 - w1 * v0)
+    for c in range(3):
+        ig0 = I[0, 0] * G[0, c] + I[0, 1] * G[1, c] + I[0, 2] * G[2, c]
+        ig1 = I[1, 0] * G[0, c] + I[1, 1] * G[1, c] + I[1, 2] * G[2, c]
+        ig2 = I[2, 0] * G[0, c] + I[2, 1] * G[1, c] + I[2, 2] * G[2, c]
+        hv[c] += G[0, c] * t0 + G[1, c] * t1 + G[2, c] * t2
+        for a in range(3):
+            Mb[a, c] += G[0, a] * ig0 + G[1, a] * ig1 + G[2, a] * ig2
 
 
 @njit(cache=True)
@@ -356,16 +439,18 @@ def coordinates(ws, model, q, dq, s, ds):
 def accelerate(ws, dq, tau, scale, d, fric, vc, out):
     """out ← q̈ = (s M̄)⁻¹ (τ − s (C̄ q̇ + ḡ) − Rᵀ d − b q̇ − f_c tanh(q̇ / v_c)) (4.12), from ws's terms.
 
+    (ws's C̄ q̇ belongs to the q̇ of its ``terms`` call, which is the q̇ given here.)
+
     d: the generalized disturbance in the model's layout (n,); fric = [b (3), f_c (3)], v_c > 0
     (v_c ≤ 0: no friction term).
     """
-    Mb, Cb, gb, Rm = ws[W_MB], ws[W_CB], ws[W_GB], ws[W_RM]
+    Mb, gb, hv, Rm = ws[W_MB], ws[W_GB], ws[W_H], ws[W_RM]
     rhs, Ms = ws[W_RHS], ws[W_MS]
     for i in range(3):
         dist = 0.0
         for j in range(d.shape[0]):
             dist += Rm[j, i] * d[j]
-        acc = tau[i] - scale * (Cb[i, 0] * dq[0] + Cb[i, 1] * dq[1] + Cb[i, 2] * dq[2] + gb[i]) - dist
+        acc = tau[i] - scale * (hv[i] + gb[i]) - dist
         if vc > 0.0:
             acc -= fric[i] * dq[i] + fric[3 + i] * math.tanh(dq[i] / vc)
         rhs[i] = acc
@@ -375,11 +460,12 @@ def accelerate(ws, dq, tau, scale, d, fric, vc, out):
 
 
 @njit(cache=True)
-def rk4(p, model, q, dq, tau, scale, d3, fric, vc, h, ws):
+def rk4(p, model, q, dq, tau, scale, d3, fric, vc, h, ws, full_end):
     """One classical RK4 step of length h with τ held, in place on (q, q̇); d3 = d at t, t + h/2, t + h.
 
     ws must hold the terms at the start state (the controller's, or the previous step's end), so a
-    step costs four evaluations; on return it holds those of the end state.  Returns (the worst
+    step costs four evaluations (the three inner ones without C̄, ``terms(full=False)``); on return
+    it holds those of the end state (with C̄ if ``full_end``: a controller's next terms).  Returns (the worst
     conditioning over the three later stages and the end state (∞ where one has no terms), and
     the end state's ``terms`` result (ok, cond_active, cond_passive)).
     """
@@ -388,26 +474,26 @@ def rk4(p, model, q, dq, tau, scale, d3, fric, vc, h, ws):
     accelerate(ws, dq, tau, scale, d3[0], fric, vc, k1)
     for i in range(3):
         qs[i], dqs[i] = q[i] + 0.5 * h * dq[i], dq[i] + 0.5 * h * k1[i]
-    ok, ca, cp = terms(p, model, qs, dqs, ws)
+    ok, ca, cp = terms(p, model, qs, dqs, ws, False)
     worst = max(ca, cp) if ok else np.inf
     accelerate(ws, dqs, tau, scale, d3[1], fric, vc, k2)
     for i in range(3):
         m2[i] = dqs[i]                                  # k2q
         qs[i], dqs[i] = q[i] + 0.5 * h * m2[i], dq[i] + 0.5 * h * k2[i]
-    ok, ca, cp = terms(p, model, qs, dqs, ws)
+    ok, ca, cp = terms(p, model, qs, dqs, ws, False)
     worst = max(worst, max(ca, cp) if ok else np.inf)
     accelerate(ws, dqs, tau, scale, d3[1], fric, vc, k3)
     for i in range(3):
         m3[i] = dqs[i]                                  # k3q
         qs[i], dqs[i] = q[i] + h * m3[i], dq[i] + h * k3[i]
-    ok, ca, cp = terms(p, model, qs, dqs, ws)
+    ok, ca, cp = terms(p, model, qs, dqs, ws, False)
     worst = max(worst, max(ca, cp) if ok else np.inf)
     accelerate(ws, dqs, tau, scale, d3[2], fric, vc, k4)
     for i in range(3):                                  # k1q = q̇, k4q = dqs
         qn = q[i] + h / 6.0 * (dq[i] + 2.0 * m2[i] + 2.0 * m3[i] + dqs[i])
         dq[i] = dq[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         q[i] = qn
-    ok, ca, cp = terms(p, model, q, dq, ws)
+    ok, ca, cp = terms(p, model, q, dq, ws, full_end)
     return max(worst, max(ca, cp) if ok else np.inf), ok, ca, cp
 
 
@@ -420,7 +506,7 @@ def kernel(p, model, q, dq):
     ws = workspace()
     n = 12 if model == 1 else 6
     s, ds = np.zeros(n), np.zeros(n)
-    ok, ca, cp = terms(p, model, q, dq, ws)
+    ok, ca, cp = terms(p, model, q, dq, ws, True)
     if not ok:
         return ws[W_MB], ws[W_CB], ws[W_GB], np.zeros((n, 3)), s, ds, False, np.inf, np.inf
     coordinates(ws, model, q, dq, s, ds)
@@ -436,7 +522,7 @@ def acceleration(p, model, q, dq, tau, scale, d):
     """
     ws = workspace()
     out = np.full(3, np.nan)
-    ok, ca, cp = terms(p, model, q, dq, ws)
+    ok, ca, cp = terms(p, model, q, dq, ws, True)
     if not ok:
         return out, np.inf
     accelerate(ws, dq, tau, scale, d, np.zeros(6), 0.0, out)
@@ -451,11 +537,11 @@ def rk4_step(p, model, q, dq, tau, scale, d3, h):
     """
     ws = workspace()
     qn, dqn = q.copy(), dq.copy()
-    ok, ca, cp = terms(p, model, qn, dqn, ws)
+    ok, ca, cp = terms(p, model, qn, dqn, ws, True)
     c1 = max(ca, cp) if ok else np.inf
     if not ok:
         return np.full(3, np.nan), np.full(3, np.nan), np.inf
-    worst = rk4(p, model, qn, dqn, tau, scale, d3, np.zeros(6), 0.0, h, ws)[0]
+    worst = rk4(p, model, qn, dqn, tau, scale, d3, np.zeros(6), 0.0, h, ws, True)[0]
     return qn, dqn, max(c1, worst)
 
 

@@ -67,7 +67,7 @@ def run(pn, pp, dm, ctrl, G, par, fric, noise, t, qd, dqd, ddqd, Pd, q0, lim, h,
         emax, esq, ecount, tmax, cmax = 0.0, 0.0, 0, 0.0, 0.0
         why = 0
         kdiv = -1
-        ok, ca, cp = compiled.terms(p, 1, q, dq, wsp)
+        ok, ca, cp = compiled.terms(p, 1, q, dq, wsp, False)     # the plant needs C̄ q̇ only
         worst = max(ca, cp) if ok else np.inf
         for k in range(n):
             # (q, dq) is the state at t[k]; wsp holds its plant terms (RK4's first stage) and P
@@ -88,7 +88,7 @@ def run(pn, pp, dm, ctrl, G, par, fric, noise, t, qd, dqd, ddqd, Pd, q0, lim, h,
                     qm[i], dqm[i] = qprev[i] + noise[r, kk, i], dqprev[i] + noise[r, kk, 3 + i]
                 else:
                     qm[i], dqm[i] = q[i] + noise[r, kk, i], dq[i] + noise[r, kk, 3 + i]
-            okc, ca, cp = compiled.terms(pn, dm[r], qm, dqm, wsd)
+            okc, ca, cp = compiled.terms(pn, dm[r], qm, dqm, wsd, True)
             if not (okc and ca <= lim[0] and cp <= lim[1]):
                 why, kdiv = 1, k
                 break
@@ -114,7 +114,7 @@ def run(pn, pp, dm, ctrl, G, par, fric, noise, t, qd, dqd, ddqd, Pd, q0, lim, h,
             _dist(amp, t[k], d3[0])
             _dist(amp, t[k] + 0.5 * h, d3[1])
             _dist(amp, t[k] + h, d3[2])
-            worst = compiled.rk4(p, 1, q, dq, tau, scale, d3, fr, vc, h, wsp)[0]
+            worst = compiled.rk4(p, 1, q, dq, tau, scale, d3, fr, vc, h, wsp, False)[0]
             if not math.isfinite(q[0] + q[1] + q[2] + dq[0] + dq[1] + dq[2]):
                 why, kdiv = 4, k + 1
                 break

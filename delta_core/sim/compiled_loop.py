@@ -66,7 +66,7 @@ def run(p, design, model, law, G, lim, k0, k1, t, qd, dqd, ddqd, D, scale, subst
     h = dt / substeps
     wsp = compiled.workspace()                       # the plant model at the current state
     wsd = wsp if design == model else compiled.workspace()
-    okp, cap, cpp = compiled.terms(p, model, q, dq, wsp)
+    okp, cap, cpp = compiled.terms(p, model, q, dq, wsp, True)
     for k in range(k0, k1):
         tk = t[k]
         dtc = 0.0 if st[7] > 0.5 else tk - st[6]
@@ -74,7 +74,7 @@ def run(p, design, model, law, G, lim, k0, k1, t, qd, dqd, ddqd, D, scale, subst
         if design == model:                          # the design terms are the plant's at this state
             ok, ca, cp = okp, cap, cpp
         else:
-            ok, ca, cp = compiled.terms(p, design, q, dq, wsd)
+            ok, ca, cp = compiled.terms(p, design, q, dq, wsd, True)
         if not (ok and ca <= lim[0] and cp <= lim[1]):
             if ok:
                 P[:] = wsd[compiled.W_P]
@@ -92,7 +92,8 @@ def run(p, design, model, law, G, lim, k0, k1, t, qd, dqd, ddqd, D, scale, subst
             tt = tk
             for j in range(substeps):
                 c1 = max(cap, cpp) if okp else np.inf
-                worst, okp, cap, cpp = compiled.rk4(p, model, q, dq, tsat, scale, D[k, j], fric, 0.0, h, wsp)
+                worst, okp, cap, cpp = compiled.rk4(p, model, q, dq, tsat, scale, D[k, j], fric, 0.0, h, wsp,
+                                                   True)
                 worst = max(c1, worst)
                 if not worst <= max_cond:
                     return PLANT_SINGULAR, k, tt + h, worst, P, 0.0
