@@ -17,7 +17,9 @@ the reference circle from the thesis start point:
    simulated second, and the ratio literal / Plant, both measured here;
 4. where the time goes: a cProfile of one PD run split into controller,
    plant integration and recording, with the hottest functions;
-5. the aggregate RTF of K robots in lock-step (the Plant is batched).
+5. robots in lock-step: ``sim.batch.run_batch`` (N = 64 by default, one
+   compiled call, the aim ≥ 100 robot-s per CPU-s) against the batched Plant
+   driven by ``simulate`` (numpy, K robots per call) in the same run.
 
 ``python -m bench.sim_bench [--quick] [--out DIR]``; ``--out`` writes
 ``sim_bench.json`` and ``sim_bench.png``.
@@ -47,6 +49,7 @@ from delta_core.sim.baumgarte import simulate as simulate_literal
 from .results import Report
 
 CONTROLLERS = ("pd", "pid", "smc", "rbf-smc")
+AIM_LOCKSTEP = 100.0     # robot-s per CPU-s at N = 64 (issue 11)
 RTOL_LADDER = (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
 AIM_RTF, AIM_RATIO = 10.0, 10.0
 
@@ -228,6 +231,16 @@ def batched_rtf(desc, path, P0, duration, dt, K):
     return K * duration / wall, K * duration / cpu
 
 
+def lockstep_rate(desc, path, P0, duration, dt, N):
+    """Robot-seconds per (wall, CPU) second of ``sim.batch.run_batch``: N robots (exact plants, PD, text
+    gains) in one compiled call, the study engine (issue 11's "many robots")."""
+    from delta_core.sim.batch import BatchCase, run_batch
+    cases = [BatchCase(desc, controller="pd", gains="text") for _ in range(N)]
+    run_batch(desc, cases[:1], path, 0.01, 1.0 / dt, t_from=0.0, P0=P0)      # compile / load the cache
+    _, wall, cpu = timed_run(lambda: run_batch(desc, cases, path, duration, 1.0 / dt, t_from=0.0, P0=P0))
+    return N * duration / wall, N * duration / cpu
+
+
 def write_png(out: Path, results: dict) -> Path:
     import matplotlib
     matplotlib.use("Agg")
@@ -269,7 +282,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--literal-duration", type=float, default=0.2, help="literal closed-loop run, s")
     ap.add_argument("--calibrate", type=float, default=0.2, help="replay window of the accuracy match, s")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--batch", type=int, default=32, help="robots in lock-step for the batched figure")
+    ap.add_argument("--batch", type=int, default=64, help="robots in lock-step for the batched figures")
     ap.add_argument("--quick", action="store_true", help="short smoke run (0.3 s, 1 repeat)")
     ap.add_argument("--out", type=Path, default=None, help="directory for sim_bench.json / .png")
     args = ap.parse_args([] if argv is None else argv)
@@ -352,8 +365,12 @@ def main(argv=None) -> dict:
 
     say(f"[5/5] batched: {args.batch} robots in lock-step (PD, {min(0.3, args.duration):g} s)")
     bw, bc = batched_rtf(desc, path, P0, min(0.3, args.duration), dt, args.batch)
-    results["batched"] = dict(K=args.batch, aggregate_rtf_wall=bw, aggregate_rtf_cpu=bc)
-    say(f"  aggregate RTF {bw:.2f} wall / {bc:.2f} CPU (robot-seconds per second)")
+    lw, lc = lockstep_rate(desc, path, P0, args.duration, dt, args.batch)
+    results["batched"] = dict(K=args.batch, aggregate_rtf_wall=bw, aggregate_rtf_cpu=bc,
+                              lockstep_wall=lw, lockstep_cpu=lc)
+    say(f"  batched Plant (simulate): aggregate RTF {bw:.2f} wall / {bc:.2f} CPU (robot-seconds per second)")
+    say(f"  sim.batch.run_batch ({args.duration:g} s): {lw:.1f} wall / {lc:.1f} CPU robot-s per s "
+        f"(aim >= {AIM_LOCKSTEP:g} at N = 64)")
 
     rep = Report("sim", "Closed loop (3RUS model 1, exact plant, 1 kHz, text gains)")
     for name, row in results["controllers"].items():
@@ -361,7 +378,9 @@ def main(argv=None) -> dict:
                 baseline=f"literal Baumgarte DAE {row['literal']['rtf_cpu']:.4f}×")
         rep.add(f"… ratio to the literal DAE at the same accuracy, {name}", row["Plant"]["ratio_cpu"], "×",
                 aim=(">=", AIM_RATIO))
-    rep.add(f"{args.batch} robots in lock-step (PD), robot-seconds per CPU-second", bc, "robot-s/s")
+    rep.add(f"N = {args.batch} robots in lock-step (sim.batch, PD, exact plants), robot-seconds per CPU-second",
+            lc, "robot-s/s", aim=(">=", AIM_LOCKSTEP) if args.batch == 64 else None,
+            baseline=f"batched numpy Plant through simulate, K = {args.batch}: {bc:.1f} robot-s/s (same run)")
     rep.save()
     rtfs = [v["Plant"]["rtf_cpu"] for v in results["controllers"].values()]
     ratios = [v["Plant"]["ratio_cpu"] for v in results["controllers"].values()]

@@ -116,7 +116,6 @@ def njit(*args, **kwargs):
     if not HAVE_NUMBA:  # pragma: no cover
         return (lambda f: f) if not (args and callable(args[0])) else args[0]
     cache = kwargs.pop("cache", False)
-    kwargs.setdefault("error_model", "numpy")
 
     def wrap(f):
         disp = numba.njit(**kwargs)(f)

@@ -21,9 +21,10 @@ import numbers
 import os
 import re
 import stat
+from dataclasses import fields
 from pathlib import Path
 
-from .errors import InputError
+from .errors import DescriptionError, InputError
 
 DESCRIPTION_MAX_BYTES = 1 << 20      # a robot or gains file is ~1 kB: 1 MiB is generous
 DESCRIPTION_MAX_VALUES = 2_000       # scalars + lists + mappings: a robot file has ~40
@@ -236,6 +237,17 @@ def parse_description(path) -> object:
 
 def _plain_name(key) -> bool:
     return isinstance(key, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_.\-]{0,47}", key) is not None
+
+
+def refuse_unknown_fields(cls, data, prefix: str, source) -> None:
+    """DescriptionError naming the first key of ``data`` that is not a field of the dataclass ``cls``.
+
+    ``prefix``: where the mapping sits in the file ("drive.", "scenario.", "" at the root).
+    """
+    known = {f.name for f in fields(cls)}
+    for k in data:
+        if k not in known:
+            raise DescriptionError(f"{prefix}{shown_key(k)}", f"unknown field (known: {sorted(known)})", source)
 
 
 def shown_key(key) -> str:

@@ -31,7 +31,7 @@ import numpy as np
 from .errors import DescriptionError, InputError, KinematicsError
 from .kinematics import check_pose
 from .kinematics.frames import FAMILIES as _FAMILY_MODULES
-from .loading import parse_description, real_number, shown, shown_key
+from .loading import parse_description, real_number, refuse_unknown_fields, shown
 from .presets import preset_data
 from .scenario import Scenario, scenario_from
 
@@ -248,10 +248,7 @@ def _inertia(v, name, src) -> tuple:
 
 
 def _drive_from(d: Mapping, src) -> Drive:
-    known = {f.name for f in fields(Drive)}
-    for k in d:
-        if k not in known:
-            raise DescriptionError(f"drive.{shown_key(k)}", f"unknown field (known: {sorted(known)})", src)
+    refuse_unknown_fields(Drive, d, "drive.", src)
     try:
         return Drive(**d)
     except TypeError as exc:
@@ -287,10 +284,7 @@ def from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> RobotDes
     """Build a description from a plain mapping (a parsed YAML/TOML file)."""
     if not isinstance(data, Mapping):
         raise DescriptionError("<root>", "must be a mapping of field names to values", source)
-    known = {f.name for f in fields(RobotDescription)}
-    for k in data:
-        if k not in known:
-            raise DescriptionError(shown_key(k), f"unknown field (known: {sorted(known)})", source)
+    refuse_unknown_fields(RobotDescription, data, "", source)
     for k in ("name", "family", "R", "r", "L2", "m1", "m2", "mp"):
         if k not in data:
             raise DescriptionError(k, "is required", source)

@@ -25,6 +25,7 @@ from dataclasses import dataclass, fields, replace
 from typing import Any, Mapping
 
 from .errors import DescriptionError
+from .loading import refuse_unknown_fields
 
 
 @dataclass(frozen=True)
@@ -81,10 +82,7 @@ def scenario_from(data: Any, source: str | None = None) -> Scenario:
         return data
     if not isinstance(data, Mapping):
         raise DescriptionError("scenario", f"must be a mapping of scenario fields, got {data!r}", source)
-    known = {f.name for f in fields(Scenario)}
-    for k in data:
-        if k not in known:
-            raise DescriptionError(f"scenario.{k}", f"unknown field (known: {sorted(known)})", source)
+    refuse_unknown_fields(Scenario, data, "scenario.", source)
     try:
         return Scenario(**data)
     except DescriptionError as exc:

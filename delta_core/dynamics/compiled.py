@@ -33,7 +33,8 @@ from ..kinematics.compiled import (ACTUATOR_CURVE, ELBOW_CURVE, N_PACKED, condit
                                    leg_ik_curve, leg_vectors, pack, packed, sphere_fk, to_base)
 
 # the workspace of one evaluation (``workspace()``), by index
-(W_MB, W_CB, W_GB, W_RM, W_DR, W_AZ, W_X, W_PIV, W_C, W_DBB, W_DDBB, W_DCA, W_DDCA, W_UA, W_UB, W_UAA, W_UAB, W_UBB, W_A, W_B, W_P, W_DP, W_G, W_DG, W_DAB, W_RK, W_MS, W_RHS, W_H) = range(29)
+(W_MB, W_CB, W_GB, W_RM, W_DR, W_AZ, W_X, W_PIV, W_C, W_DBB, W_DDBB, W_DCA, W_DDCA, W_UA, W_UB, W_UAA, W_UAB,
+ W_UBB, W_P, W_DP, W_G, W_DG, W_DAB, W_RK, W_MS, W_RHS, W_H, W_SCB) = range(28)
 
 
 @njit(cache=True)
@@ -45,11 +46,11 @@ def workspace():
             np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)),       # sphere centres C, B', B'' (base)
             np.zeros((3, 3)), np.zeros((3, 3)),                         # actuator CoM c', c'' (base)
             np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)),  # u_a .. u_bb
-            np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),         # a, b, P, Ṗ
+            np.zeros(3), np.zeros(3),                                   # P, Ṗ
             np.zeros((3, 3)), np.zeros((3, 3)),                         # G, Ġ of one body
             np.zeros((2, 3)), np.zeros((8, 3)),                         # ȧ, ḃ; the RK4 stage vectors
             np.zeros((3, 3)), np.zeros(3),                              # s M̄ and the right-hand side of (4.12)
-            np.zeros(3))                                                # C̄ q̇
+            np.zeros(3), np.zeros((2, 3)))                              # C̄ q̇; sin b_i, cos b_i
 
 
 @njit(cache=True)
@@ -152,14 +153,21 @@ def _acc_point(Mb, Cb, gb, m, g, dB, ddB, dqi, i):
 
 
 @njit(cache=True)
-def _acc_rot(Mb, Cb, I, G, dG, dq):
-    """M̄ += GᵀIG, C̄ += Gᵀ(I Ġ − [Iω]× G) with ω = G q̇ (body frame, in place)."""
+def _spin(I, G, dq):
+    """ω = G q̇ and I ω of a rotating body (body frame)."""
     w0 = G[0, 0] * dq[0] + G[0, 1] * dq[1] + G[0, 2] * dq[2]
     w1 = G[1, 0] * dq[0] + G[1, 1] * dq[1] + G[1, 2] * dq[2]
     w2 = G[2, 0] * dq[0] + G[2, 1] * dq[1] + G[2, 2] * dq[2]
     v0 = I[0, 0] * w0 + I[0, 1] * w1 + I[0, 2] * w2
     v1 = I[1, 0] * w0 + I[1, 1] * w1 + I[1, 2] * w2
     v2 = I[2, 0] * w0 + I[2, 1] * w1 + I[2, 2] * w2
+    return w0, w1, w2, v0, v1, v2
+
+
+@njit(cache=True)
+def _acc_rot(Mb, Cb, I, G, dG, dq):
+    """M̄ += GᵀIG, C̄ += Gᵀ(I Ġ − [Iω]× G) with ω = G q̇ (body frame, in place)."""
+    w0, w1, w2, v0, v1, v2 = _spin(I, G, dq)
     for c in range(3):
         # IG, IĠ − v × G (column c)
         ig0 = I[0, 0] * G[0, c] + I[0, 1] * G[1, c] + I[0, 2] * G[2, c]
@@ -199,18 +207,26 @@ def terms(p, model, q, dq, ws, full):
     return ok, cact, cpas
 
 
-@njit(cache=True)
-def _rod_angles(p, ws):
-    """a_i, b_i from u = A_z(α_i)ᵀ(P − C_i)/L2 (as kinematics.passive_angles) and u's partials, base frame."""
+@njit(cache=True, inline="always")
+def _rod_direction(p, ws, i):
+    """u = A_z(α_i)ᵀ(P − C_i)/L2 = (cos a cos b, sin b, −sin a cos b) of leg i, leg frame (kinematics.passive_angles)."""
     L = p[kc.L2]
-    P, C, a, b = ws[W_P], ws[W_C], ws[W_A], ws[W_B]
+    P, C = ws[W_P], ws[W_C]
+    ca, sa = p[kc.COS_ALPHA + i], p[kc.SIN_ALPHA + i]
+    w0, w1, w2 = P[0] - C[i, 0], P[1] - C[i, 1], P[2] - C[i, 2]
+    return (ca * w0 + sa * w1) / L, (-sa * w0 + ca * w1) / L, w2 / L
+
+
+@njit(cache=True, inline="always")
+def _rod_angles(p, ws):
+    """sin/cos of the rod angles a_i, b_i from u (no atan2/asin: the dynamics need only these) and u's
+    partials ∂u/∂a, ∂u/∂b, ∂²u (kinematics.rod_direction), base frame; the angles: ``coordinates``."""
+    scb = ws[W_SCB]
     for i in range(3):
-        ca, sa = p[kc.COS_ALPHA + i], p[kc.SIN_ALPHA + i]
-        w0, w1, w2 = P[0] - C[i, 0], P[1] - C[i, 1], P[2] - C[i, 2]
-        u0, u1, u2 = (ca * w0 + sa * w1) / L, (-sa * w0 + ca * w1) / L, w2 / L
-        a[i] = math.atan2(-u2, u0)
-        b[i] = math.asin(min(1.0, max(-1.0, u1)))
-        cA, sA, cB, sB = math.cos(a[i]), math.sin(a[i]), math.cos(b[i]), math.sin(b[i])
+        u0, u1, u2 = _rod_direction(p, ws, i)
+        rho = math.sqrt(u0 * u0 + u2 * u2)           # cos b (b ∈ [−π/2, π/2])
+        cA, sA, cB, sB = u0 / rho, -u2 / rho, rho, min(1.0, max(-1.0, u1))
+        scb[0, i], scb[1, i] = sB, cB
         # ∂u/∂a, ∂u/∂b and the second partials (kinematics.rod_direction)
         to_base(p, i, -sA * cB, 0.0, -cA * cB, ws[W_UA], i)
         to_base(p, i, -cA * sB, cB, sA * sB, ws[W_UB], i)
@@ -219,26 +235,19 @@ def _rod_angles(p, ws):
         to_base(p, i, -cA * cB, -sB, sA * cB, ws[W_UBB], i)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _model1(p, q, dq, ws, full):
     """Model 1 (12 coordinates, rods rigid): R, Ṙ from Φ_s of (2.18), then the bodies of model1.bodies."""
     L = p[kc.L2]
     _rod_angles(p, ws)
-    Rm, dR, Az, X, piv = ws[W_RM], ws[W_DR], ws[W_AZ], ws[W_X], ws[W_PIV]
-    dBb, ddBb, ua, ub, uaa, uab, ubb = ws[W_DBB], ws[W_DDBB], ws[W_UA], ws[W_UB], ws[W_UAA], ws[W_UAB], ws[W_UBB]
-    # Φ_z (9×9, columns a1..a3, b1..b3, P) and −Φ_a (9×3) as the right-hand side
-    Az[:, :] = 0.0
-    X[:, :] = 0.0
+    Rm, dR, X = ws[W_RM], ws[W_DR], ws[W_X]
+    dBb, ddBb, uaa, uab, ubb = ws[W_DBB], ws[W_DDBB], ws[W_UAA], ws[W_UAB], ws[W_UBB]
+    X[:, :] = 0.0                           # −Φ_a (9×3): R's dependent rows are Φ_z⁻¹ of it
     for i in range(3):
         for k in range(3):
-            row = 3 * i + k
-            X[row, i] = dBb[i, k]
-            Az[row, i] = -L * ua[i, k]
-            Az[row, 3 + i] = -L * ub[i, k]
-            Az[row, 6 + k] = 1.0
-    if not _lu(Az, piv, 9):
+            X[3 * i + k, i] = dBb[i, k]
+    if not _rods_solve(p, ws, X, 3):
         return False
-    _lu_solve(Az, piv, X, 9, 3)
     Rm[:, :] = 0.0
     for i in range(3):
         Rm[i, i] = 1.0
@@ -261,7 +270,7 @@ def _model1(p, q, dq, ws, full):
             c_b = -L * (uab[i, k] * da[i] + ubb[i, k] * db[i])
             for c in range(3):
                 X[row, c] = -(c_q * Rm[i, c] + c_a * Rm[3 + i, c] + c_b * Rm[6 + i, c])
-    _lu_solve(Az, piv, X, 9, 3)
+    _rods_solve(p, ws, X, 3)
     dR[:, :] = 0.0
     for row in range(9):
         for c in range(3):
@@ -270,14 +279,58 @@ def _model1(p, q, dq, ws, full):
     return True
 
 
+@njit(cache=True, inline="always")
+def _rods_solve(p, ws, X, m):
+    """X ← Φ_z⁻¹ X (m columns) for model 1's Φ_z: unknowns [a_i, b_i, P], rows of leg i P − L2(u_a a_i + u_b b_i).
+
+    The closed form of its block structure, instead of a 9×9 LU: u_i ⟂ u_a, u_b gives u_i·P = u_i·x_i,
+    a 3×3 system in the rod directions (rows u_i = (P − C_i)/L2, solved by cofactors), then
+    a_i = u_a·(P − x_i)/(L2 cos² b_i) and b_i = u_b·(P − x_i)/L2 (u_a ⟂ u_b, |u_a| = cos b_i, |u_b| = 1).
+    False where the rods are coplanar (det = 0) or a rod lies along its leg's y axis (cos b_i = 0).
+    """
+    L = p[kc.L2]
+    P, C, ua, ub, scb = ws[W_P], ws[W_C], ws[W_UA], ws[W_UB], ws[W_SCB]
+    a0, a1, a2 = (P[0] - C[0, 0]) / L, (P[1] - C[0, 1]) / L, (P[2] - C[0, 2]) / L
+    b0, b1, b2 = (P[0] - C[1, 0]) / L, (P[1] - C[1, 1]) / L, (P[2] - C[1, 2]) / L
+    c0, c1, c2 = (P[0] - C[2, 0]) / L, (P[1] - C[2, 1]) / L, (P[2] - C[2, 2]) / L
+    bc0, bc1, bc2 = b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0      # u_2 × u_3
+    ca0, ca1, ca2 = c1 * a2 - c2 * a1, c2 * a0 - c0 * a2, c0 * a1 - c1 * a0      # u_3 × u_1
+    ab0, ab1, ab2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0      # u_1 × u_2
+    det = a0 * bc0 + a1 * bc1 + a2 * bc2
+    if det == 0.0 or scb[1, 0] == 0.0 or scb[1, 1] == 0.0 or scb[1, 2] == 0.0:
+        return False
+    for c in range(m):                      # all nine inputs read before the outputs overwrite them
+        x00, x01, x02 = X[0, c], X[1, c], X[2, c]
+        x10, x11, x12 = X[3, c], X[4, c], X[5, c]
+        x20, x21, x22 = X[6, c], X[7, c], X[8, c]
+        y0 = a0 * x00 + a1 * x01 + a2 * x02
+        y1 = b0 * x10 + b1 * x11 + b2 * x12
+        y2 = c0 * x20 + c1 * x21 + c2 * x22
+        p0 = (y0 * bc0 + y1 * ca0 + y2 * ab0) / det
+        p1 = (y0 * bc1 + y1 * ca1 + y2 * ab1) / det
+        p2 = (y0 * bc2 + y1 * ca2 + y2 * ab2) / det
+        X[6, c], X[7, c], X[8, c] = p0, p1, p2
+        _rod_rates(ua, ub, scb, L, 0, p0 - x00, p1 - x01, p2 - x02, X, c)
+        _rod_rates(ua, ub, scb, L, 1, p0 - x10, p1 - x11, p2 - x12, X, c)
+        _rod_rates(ua, ub, scb, L, 2, p0 - x20, p1 - x21, p2 - x22, X, c)
+    return True
+
+
 @njit(cache=True)
+def _rod_rates(ua, ub, scb, L, i, d0, d1, d2, X, c):
+    """Rows a_i, b_i of ``_rods_solve``'s column c from d = P − x_i."""
+    cb = scb[1, i]
+    X[i, c] = (ua[i, 0] * d0 + ua[i, 1] * d1 + ua[i, 2] * d2) / (L * cb * cb)
+    X[3 + i, c] = (ub[i, 0] * d0 + ub[i, 1] * d1 + ub[i, 2] * d2) / L
+
+
+@njit(cache=True, inline="always")
 def _bodies1(p, dq, da, db, ws):
     """M̄, C̄, ḡ of model 1's bodies: actuators, rods (CoM B + L2/2 u, ω = (ȧ sb, ȧ cb, ḃ)), platform."""
     m1, m2, mp, g, hL = p[kc.M1], p[kc.M2], p[kc.MP], p[kc.GRAV], 0.5 * p[kc.L2]
     Mb, Cb, gb, Rm, dR, G, dG = ws[W_MB], ws[W_CB], ws[W_GB], ws[W_RM], ws[W_DR], ws[W_G], ws[W_DG]
     dBb, ddBb, ua, ub, uaa, uab, ubb = ws[W_DBB], ws[W_DDBB], ws[W_UA], ws[W_UB], ws[W_UAA], ws[W_UAB], ws[W_UBB]
     I2 = p[kc.I2_AT:kc.I2_AT + 9].reshape(3, 3)
-    b = ws[W_B]
     for i in range(3):
         _acc_point(Mb, Cb, gb, m1, g, ws[W_DCA][i], ws[W_DDCA][i], dq[i], i)
         Mb[i, i] += p[kc.SPIN]                 # actuator spin about its joint axis (ω = q̇ e)
@@ -290,7 +343,7 @@ def _bodies1(p, dq, da, db, ws):
                                     + (uab[i, k] * da[i] + ubb[i, k] * db[i]) * Rm[6 + i, j]
                                     + ua[i, k] * dR[3 + i, j] + ub[i, k] * dR[6 + i, j]))
         _acc_trans(Mb, Cb, gb, m2, g, G, dG)
-        sb, cb = math.sin(b[i]), math.cos(b[i])
+        sb, cb = ws[W_SCB][0, i], ws[W_SCB][1, i]
         for j in range(3):
             G[0, j] = sb * Rm[3 + i, j]
             G[1, j] = cb * Rm[3 + i, j]
@@ -302,19 +355,18 @@ def _bodies1(p, dq, da, db, ws):
     _acc_trans(Mb, Cb, gb, mp, g, Rm[9:12], dR[9:12])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _velocity_product1(p, dq, da, db, ws):
     """M̄, ḡ and C̄ q̇ of model 1 without Ṙ: s̈₀ = −Φ_z⁻¹ Φ̇_s ṡ, then per body m Gᵀ(Ġ q̇) and the Euler term."""
     L, m1, m2, mp, g, hL = p[kc.L2], p[kc.M1], p[kc.M2], p[kc.MP], p[kc.GRAV], 0.5 * p[kc.L2]
-    Mb, gb, hv, Rm, Az, X, piv, G = ws[W_MB], ws[W_GB], ws[W_H], ws[W_RM], ws[W_AZ], ws[W_X], ws[W_PIV], ws[W_G]
+    Mb, gb, hv, Rm, X, G = ws[W_MB], ws[W_GB], ws[W_H], ws[W_RM], ws[W_X], ws[W_G]
     dBb, ddBb, ua, ub, uaa, uab, ubb = ws[W_DBB], ws[W_DDBB], ws[W_UA], ws[W_UB], ws[W_UAA], ws[W_UAB], ws[W_UBB]
     for i in range(3):                      # Φ̇_s ṡ, leg i rows x, y, z (its columns q_i, a_i, b_i)
         for k in range(3):
             X[3 * i + k, 0] = (ddBb[i, k] * dq[i] * dq[i] + L * (uaa[i, k] * da[i] + uab[i, k] * db[i]) * da[i]
                                + L * (uab[i, k] * da[i] + ubb[i, k] * db[i]) * db[i])
-    _lu_solve(Az, piv, X, 9, 1)             # column 0: s̈₀ of [a, b, P]
+    _rods_solve(p, ws, X, 1)                # column 0: s̈₀ of [a, b, P]
     I2 = p[kc.I2_AT:kc.I2_AT + 9].reshape(3, 3)
-    b = ws[W_B]
     v = np.empty(3)
     for i in range(3):
         dda, ddb = X[i, 0], X[3 + i, 0]
@@ -329,7 +381,7 @@ def _velocity_product1(p, dq, da, db, ws):
                     + hL * ((uaa[i, k] * da[i] + uab[i, k] * db[i]) * da[i]
                             + (uab[i, k] * da[i] + ubb[i, k] * db[i]) * db[i] + ua[i, k] * dda + ub[i, k] * ddb))
         _acc_trans_h(Mb, gb, hv, m2, g, G, v)
-        sb, cb = math.sin(b[i]), math.cos(b[i])
+        sb, cb = ws[W_SCB][0, i], ws[W_SCB][1, i]
         for j in range(3):                  # the rod's body-frame ω = (ȧ sb, ȧ cb, ḃ)
             G[0, j] = sb * Rm[3 + i, j]
             G[1, j] = cb * Rm[3 + i, j]
@@ -356,12 +408,7 @@ def _acc_trans_h(Mb, gb, hv, m, g, G, v):
 @njit(cache=True)
 def _acc_rot_h(Mb, hv, I, G, al, dq):
     """M̄ += GᵀIG, C̄ q̇ += Gᵀ(I α₀ + ω × Iω) with ω = G q̇, α₀ = Ġ q̇ (body frame, in place)."""
-    w0 = G[0, 0] * dq[0] + G[0, 1] * dq[1] + G[0, 2] * dq[2]
-    w1 = G[1, 0] * dq[0] + G[1, 1] * dq[1] + G[1, 2] * dq[2]
-    w2 = G[2, 0] * dq[0] + G[2, 1] * dq[1] + G[2, 2] * dq[2]
-    v0 = I[0, 0] * w0 + I[0, 1] * w1 + I[0, 2] * w2
-    v1 = I[1, 0] * w0 + I[1, 1] * w1 + I[1, 2] * w2
-    v2 = I[2, 0] * w0 + I[2, 1] * w1 + I[2, 2] * w2
+    w0, w1, w2, v0, v1, v2 = _spin(I, G, dq)
     t0 = I[0, 0] * al[0] + I[0, 1] * al[1] + I[0, 2] * al[2] + (w1 * v2 - w2 * v1)
     t1 = I[1, 0] * al[0] + I[1, 1] * al[1] + I[1, 2] * al[2] + (w2 * v0 - w0 * v2)
     t2 = I[2, 0] * al[0] + I[2, 1] * al[1] + I[2, 2] * al[2] + (w0 * v1 - w1 * v0)
@@ -374,7 +421,7 @@ def _acc_rot_h(Mb, hv, I, G, al, dq):
             Mb[a, c] += G[0, a] * ig0 + G[1, a] * ig1 + G[2, a] * ig2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _model2(p, dq, ws):
     """Model 2 (s = [q, P]): f_i = L2² − |w_i|² (2.49), Φ_P = −2W, Φ_q = diag(2 w_i·B'_i); bodies of model2."""
     Rm, dR, Az, X, piv, C, P, dP = ws[W_RM], ws[W_DR], ws[W_AZ], ws[W_X], ws[W_PIV], ws[W_C], ws[W_P], ws[W_DP]
@@ -421,8 +468,11 @@ def _model2(p, dq, ws):
 
 
 @njit(cache=True)
-def coordinates(ws, model, q, dq, s, ds):
-    """s, ṡ = R q̇ (4.8) in the model's layout (model 1: [q, a, b, P]; model 2: [q, P]) from filled terms."""
+def coordinates(p, ws, model, q, dq, s, ds):
+    """s, ṡ = R q̇ (4.8) in the model's layout (model 1: [q, a, b, P]; model 2: [q, P]) from filled terms.
+
+    a = atan2(−u_z, u_x), b = asin(u_y) as ``kinematics.passive_angles``.
+    """
     n = s.shape[0]
     Rm = ws[W_RM]
     for j in range(n):
@@ -431,11 +481,12 @@ def coordinates(ws, model, q, dq, s, ds):
         s[i] = q[i]
         s[n - 3 + i] = ws[W_P][i]
         if model == 1:
-            s[3 + i] = ws[W_A][i]
-            s[6 + i] = ws[W_B][i]
+            u0, u1, u2 = _rod_direction(p, ws, i)
+            s[3 + i] = math.atan2(-u2, u0)
+            s[6 + i] = math.asin(min(1.0, max(-1.0, u1)))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def accelerate(ws, dq, tau, scale, d, fric, vc, out):
     """out ← q̈ = (s M̄)⁻¹ (τ − s (C̄ q̇ + ḡ) − Rᵀ d − b q̇ − f_c tanh(q̇ / v_c)) (4.12), from ws's terms.
 
@@ -509,7 +560,7 @@ def kernel(p, model, q, dq):
     ok, ca, cp = terms(p, model, q, dq, ws, True)
     if not ok:
         return ws[W_MB], ws[W_CB], ws[W_GB], np.zeros((n, 3)), s, ds, False, np.inf, np.inf
-    coordinates(ws, model, q, dq, s, ds)
+    coordinates(p, ws, model, q, dq, s, ds)
     return ws[W_MB], ws[W_CB], ws[W_GB], ws[W_RM][:n].copy(), s, ds, True, ca, cp
 
 

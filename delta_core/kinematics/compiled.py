@@ -94,7 +94,7 @@ def to_base(p, i, v0, v1, v2, out, row):
     out[row, 2] = v2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def leg_vectors(p, q, C, dBb, ddBb, dcAb, ddcAb):
     """Per leg i (rows): C_i, B'_i, B''_i, c'_i, c''_i in the base frame (B: the elbow, c: the actuator's CoM).
 
@@ -116,7 +116,7 @@ def leg_vectors(p, q, C, dBb, ddBb, dcAb, ddcAb):
         to_base(p, i, aa0, aa1, aa2, ddcAb, i)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sphere_fk(C, L, P):
     """P ← the intersection of the spheres |P − C_i| = L below the centres' plane; False if they do not meet.
 
@@ -151,7 +151,7 @@ def active_conditioning(w0, w1, w2, dB):
     return num / den if den > 0 else np.inf
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _leg_direction(p, P, C, dBb, i):
     """Leg i: the unit rod direction w/|w| (base frame), its active measure and 1/cos b_i."""
     w0, w1, w2 = P[0] - C[i, 0], P[1] - C[i, 1], P[2] - C[i, 2]
@@ -162,7 +162,7 @@ def _leg_direction(p, P, C, dBb, i):
     return w0 / nw, w1 / nw, w2 / nw, act, (1.0 / cb if cb > 0 else np.inf)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def conditioning(p, P, C, dBb):
     """(max over legs of the active measure, passive measure) as ``kinematics.conditioning``.
 

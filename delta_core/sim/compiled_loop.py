@@ -87,7 +87,7 @@ def run(p, design, model, law, G, lim, k0, k1, t, qd, dqd, ddqd, D, scale, subst
             tsat[i] = min(max(tau[i], -lim[3 + i]), lim[3 + i]) if lim[2] > 0.5 else tau[i]
             Q[k, i], DQ[k, i], TAU[k, i] = q[i], dq[i], tsat[i]
         WREC[k] = W
-        compiled.coordinates(wsp, model, q, dq, S[k], DS[k])
+        compiled.coordinates(p, wsp, model, q, dq, S[k], DS[k])
         if k + 1 < n:
             tt = tk
             for j in range(substeps):
