@@ -43,6 +43,7 @@ from .joint_trajectory import JointTrajectory
 from .link import ClockSync, Link, check_reply
 from .planner import Plan, plan
 from .protocol import Fault, Flag
+from .stepping import warm_kernels
 
 
 @dataclass(frozen=True)
@@ -192,15 +193,17 @@ class StreamJob:
             if first > board_now + self.horizon:
                 return
             batch, size, k = [], 0, self.next
+            in_batch = [0, 0, 0]                    # this frame's items count against the queue too
             while k < len(self.items):
                 ax = self.axis[k]
                 if self.abs_anchor[k] > board_now + self.horizon:
                     break
-                if self.sent[ax] - (done[ax] - self.done0[ax]) >= self.capacity - 2:
+                if self.sent[ax] + in_batch[ax] - (done[ax] - self.done0[ax]) >= self.capacity - 2:
                     break
                 if size + self.sizes[k] > self.max_payload:
                     break
                 batch.append(k)
+                in_batch[ax] += 1
                 size += self.sizes[k]
                 k += 1
             full = size + 12 > self.max_payload
@@ -365,6 +368,7 @@ class Board:
 
     # ------------------------------------------------------------ lifecycle
     def open(self) -> Identity:
+        warm_kernels()                    # compile the planner's kernels before the watchdog runs
         self.link = Link(self.port, self.baudrate, lost_timeout_s=self.lost_timeout_s)
         self.link.open()
         self.link.add_reply_listener(self._on_reply)
