@@ -519,9 +519,12 @@ def _compress_compiled(axis, src, dirs, early_ticks, min_spacing, frac_bits, mer
     nr = _kernels.chunk_levels(src, E, run_end, ratio)
     with np.errstate(divide="ignore"):
         root = np.cbrt(ratio[:nr])                 # numpy's cube root: the reference's chunks on any CPU
-    segs = np.empty((4, K), np.int64)
-    code, ns = _kernels.compress(src, dr, E, int(min_spacing), int(frac_bits), (run_end, root), float(est_gain),
-                                 int(merge_rounds), parities, segs)
+    for cap in (min(K, K // 16 + 256), K):        # room for the usual number of segments, else for K
+        segs = np.empty((4, cap), np.int64)
+        code, ns = _kernels.compress(src, dr, E, int(min_spacing), int(frac_bits), (run_end, root),
+                                     float(est_gain), int(merge_rounds), parities, segs)
+        if code != _kernels.FULL:
+            break
     if code != _kernels.OK:
         return None
     b, e, I, A = (segs[r, :ns].copy() for r in range(4))

@@ -23,7 +23,7 @@ from delta_core.jit import HAVE_NUMBA, njit
 from .protocol import MAX_ADD, MAX_COUNT, MAX_INTERVAL
 
 FILTER_HALF = 16           # the chunk estimate's running maximum spans 33 steps (stepping._initial_chunks)
-OK, SPACING = 0, 1         # compress kernel outcomes
+OK, SPACING, FULL = 0, 1, 2   # compress kernel outcomes (FULL: more segments than ``segs`` holds)
 
 
 # ----------------------------------------------------------------- ideal steps
@@ -127,7 +127,10 @@ def crossings(cx, piece, na, sgn, n, xa, safe, m0, m1, sa, sb, span_s, t0, h, ti
                         safe[i], m0[i], m1[i], sa[i], sb[i], span_s[i], t0[i], h[i], times[k:k + n[i]],
                         dirs[k:k + n[i]])
         k += n[i]
-    bad, bad_s = np.empty((2, K), np.int64), np.empty(K)   # scratch: touched only as far as used
+    nbad = 0
+    for k in range(K):
+        nbad += dirs[k] == 0
+    bad, bad_s = np.empty((2, nbad), np.int64), np.empty(nbad)
     nbad = 0
     k = 0
     for i in range(piece.size):                     # the unsettled steps: dirs 0, times holding s
@@ -279,13 +282,26 @@ def _d3(T, i):
 
 
 @njit(cache=True, nogil=True)
-def _block(T, q, vals, pre, suf):
-    """|d3| of padded block q (padded index p = step + FILTER_HALF, -1 outside), prefix and suffix maxima."""
+def _block(T, q, last_d3, tk, vals, pre, suf):
+    """|d3| of padded block q (padded index p = step + FILTER_HALF, -1 outside), prefix and suffix maxima.
+
+    The block's 36 ticks are computed once (``tk``); d3 at j uses ticks j..j+3, the
+    last three steps repeat the value at K - 4 (``last_d3``).
+    """
     K = T[0].size
     w = 2 * FILTER_HALF + 1
+    j0 = q * w - FILTER_HALF
+    for m in range(w + 3):
+        jj = j0 + m
+        tk[m] = _tick(T, jj) if 0 <= jj < K else 0.0
     for o in range(w):
-        j = q * w + o - FILTER_HALF
-        vals[o] = _d3(T, j) if 0 <= j < K else -1.0
+        j = j0 + o
+        if j < 0 or j >= K:
+            vals[o] = -1.0
+        elif j <= K - 4:
+            vals[o] = abs(tk[o + 3] - 3 * tk[o + 2] + 3 * tk[o + 1] - tk[o])
+        else:
+            vals[o] = last_d3
     pre[0] = vals[0]
     for o in range(1, w):
         pre[o] = max(pre[o - 1], vals[o])
@@ -312,13 +328,15 @@ def chunk_levels(T, early_ticks, run_end, ratio):
     w = 2 * FILTER_HALF + 1
     vals, pre, suf = np.empty(w), np.empty(w), np.empty(w)
     vals2, pre2, suf2 = np.empty(w), np.empty(w), np.empty(w)
-    _block(T, 0, vals, pre, suf)
+    tk = np.empty(w + 3)
+    last_d3 = _d3(T, K - 4)
+    _block(T, 0, last_d3, tk, vals, pre, suf)
     nr = 0
     last = 0.0
     i = 0
     q = 0
     while i < K:
-        _block(T, q + 1, vals2, pre2, suf2)          # window [i, i + 32] (padded): suffix of q, prefix of q + 1
+        _block(T, q + 1, last_d3, tk, vals2, pre2, suf2)   # window [i, i + 32] (padded): suffix of q, prefix of q + 1
         for o in range(w):
             if i >= K:
                 break
@@ -402,6 +420,8 @@ def _bisect(T, E, b0, e0, start_anchor, min_spacing, F, segs, ns):
         b, e = stack[top, 0], stack[top, 1]
         ok, I, A = _fit_mid(T, E, b, e, start_anchor, min_spacing, F)
         if ok:
+            if ns == segs.shape[1]:
+                return -2
             segs[0, ns], segs[1, ns], segs[2, ns], segs[3, ns] = b, e, I, A
             ns += 1
         elif e - b == 1:
@@ -420,9 +440,9 @@ def compress(T, dirs, E, min_spacing, F, levels, gain, merge_rounds, parities, s
 
     ``levels`` = (run_end, root): `chunk_levels`' runs and the cube root of each run's
     ratio; the chunk-length estimate is clip(gain · root, 1, MAX_COUNT).  ``segs``
-    (4, K) int64 receives segment starts, ends, intervals and adds.  Returns
+    (4, capacity) int64 receives segment starts, ends, intervals and adds.  Returns
     (outcome, number of segments); SPACING: some single step cannot keep the
-    pulse spacing (the numpy route names it).
+    pulse spacing (the numpy route names it); FULL: call again with room for K.
     """
     K = T[0].size
     start_anchor = -np.int64(math.ceil(E))
@@ -443,12 +463,12 @@ def compress(T, dirs, E, min_spacing, F, levels, gain, merge_rounds, parities, s
         if k > 0 and (dirs[k] != dirs[k - 1] or f != prev_floor):
             ns = _chunk(T, E, b0, k, start_anchor, min_spacing, F, segs, ns)
             if ns < 0:
-                return SPACING, 0
+                return (SPACING if ns == -1 else FULL), 0
             b0 = k
         prev_floor = f
     ns = _chunk(T, E, b0, K, start_anchor, min_spacing, F, segs, ns)
     if ns < 0:
-        return SPACING, 0
+        return (SPACING if ns == -1 else FULL), 0
     for _ in range(merge_rounds):                  # merge neighbours while the fit holds
         merged = False
         for parity in parities:
@@ -512,4 +532,4 @@ def min_gap(times, scale):
 
 
 __all__ = ["HAVE_NUMBA", "ideal", "crossings", "newton", "chunk_levels", "compress", "step_ticks", "min_gap", "OK",
-           "SPACING"]
+           "SPACING", "FULL"]

@@ -129,3 +129,13 @@ def test_short_and_empty_axes():
         dirs = np.ones(ticks.size, np.int8)
         fast = compress_axis(0, ticks, dirs, 250.0, 40)
         assert_same_segments(fast, compress_axis(0, ticks, dirs, 250.0, 40, compiled=False))
+
+
+def test_more_segments_than_the_first_buffer_holds():
+    """Direction changes every two steps: a segment a run, more than the kernel's first buffer."""
+    K = 3000
+    ticks = np.arange(K) * 1000.0 + 0.3
+    dirs = np.where(np.arange(K) // 2 % 2 == 0, 1, -1).astype(np.int8)
+    fast = compress_axis(2, ticks, dirs, 250.0, 40)
+    assert fast.n_segments >= K // 2
+    assert_same_segments(fast, compress_axis(2, ticks, dirs, 250.0, 40, compiled=False))
