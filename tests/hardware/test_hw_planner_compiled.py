@@ -11,6 +11,12 @@ including non-default compression parameters and a source of ticks.
 """
 from __future__ import annotations
 
+import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -139,3 +145,36 @@ def test_more_segments_than_the_first_buffer_holds():
     fast = compress_axis(2, ticks, dirs, 250.0, 40)
     assert fast.n_segments >= K // 2
     assert_same_segments(fast, compress_axis(2, ticks, dirs, 250.0, 40, compiled=False))
+
+
+WITHOUT_NUMBA = r"""
+import sys
+sys.modules["numba"] = None                     # import numba now raises ImportError
+sys.path.insert(0, sys.argv[1])
+from delta_core.jit import HAVE_NUMBA
+from hw_helpers import circle_trajectory, config_for
+from hardware.planner import plan
+from test_hw_planner_compiled import digest
+assert not HAVE_NUMBA
+robot, traj = circle_trajectory("3pus")
+print(digest(plan(traj, config_for("3pus"), clock_hz=10_000_000, robot=robot)))
+"""
+
+
+def digest(pl) -> str:
+    h = hashlib.sha256()
+    for ist, a in zip(pl.ideal, pl.axes):
+        for arr in (ist.times, ist.dirs) + tuple(getattr(a, f) for f in SEGMENT_FIELDS):
+            h.update(np.ascontiguousarray(arr).tobytes())
+    return h.hexdigest()
+
+
+def test_without_numba_the_numpy_route_plans_the_same():
+    """A process where numba cannot be imported plans with numpy alone: the same plan, byte for byte."""
+    here = Path(__file__).parent
+    env = dict(os.environ, PYTHONPATH=f"{here.parents[1]}{os.pathsep}{here}")
+    r = subprocess.run([sys.executable, "-c", WITHOUT_NUMBA, str(here.parents[1])], capture_output=True, text=True,
+                       env=env, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    robot, traj = circle_trajectory("3pus")
+    assert r.stdout.strip() == digest(plan(traj, config_for("3pus"), clock_hz=CLOCK_HZ, robot=robot))
