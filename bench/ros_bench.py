@@ -315,16 +315,21 @@ def report(out: dict, a):
             f"round trips/s (mean of {pp2:.0f} before and {procs['pingpong_after_hz']:.0f} after)",
             note=f"{procs['cycles_per_s']:.0f} cycles/s")
     probe = out["stall_probe"]
-    rt = "SCHED_FIFO" if out.get("realtime_priority") else "a normal thread (no real-time permission)"
+    fifo = bool(out.get("realtime_priority"))
+    rt = "SCHED_FIFO" if fifo else "a normal thread (no real-time permission)"
     for rate in (500, 1000):
         w = out[f"wall_{rate}hz"]
-        floor = 100 * probe[f"frozen_fraction_{rate}hz"]
+        probed = 100 * probe[f"frozen_fraction_{rate}hz"]
+        # the probe is a normal thread: other work freezes it, not a SCHED_FIFO loop, whose
+        # floor is taken as 0 (strict; on a quiet machine both are ~0)
+        floor = 0.0 if fifo else probed
         limit = floor + AIM_ABOVE_FLOOR[rate]
         pct = 100 * w["missed_fraction"]
         rep.add(f"wall clock {rate} Hz, {a.wall_seconds:g} s: missed cycles", pct, "%",
                 aim=f"<= floor + {AIM_ABOVE_FLOOR[rate]:g} = {limit:.2f}", met=pct <= limit,
-                baseline=f"stall floor {floor:.2f} % (a bare Python busy loop, longest freeze "
-                         f"{probe['longest_gap_ms']:.0f} ms)",
+                baseline=f"floor {floor:.2f} %" + (" (SCHED_FIFO loop)" if fifo else "")
+                         + f"; a normal thread froze {probed:.2f} % of the periods (bare Python busy "
+                         f"loop, longest freeze {probe['longest_gap_ms']:.0f} ms)",
                 note=f"{w['missed_cycles']}/{w['cycles']}; loop on {rt}")
         rep.add(f"wall clock {rate} Hz: latency state → command, p50", w["latency_p50_ms"], "ms")
         rep.add(f"wall clock {rate} Hz: latency state → command, p99", w["latency_p99_ms"], "ms",

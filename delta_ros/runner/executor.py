@@ -101,8 +101,9 @@ class RealtimePriority:
     What ros2_control's controller manager does for its update thread: on a machine shared
     with other work, a normal thread is preempted for whole periods; a real-time one is not
     (the kernel still keeps 5 % of each second for everything else, sched_rt_runtime_us).
-    Without the permission (no CAP_SYS_NICE / rtprio limit) it stays a normal thread and
-    ``granted`` is False.  ``restore()`` puts the thread back as it was.
+    Without the permission (no CAP_SYS_NICE / rtprio limit), or with
+    ``DELTA_ROS_REALTIME=0`` in the environment, it stays a normal thread and ``granted`` is
+    False.  ``restore()`` puts the thread back as it was.
     """
 
     PRIORITY = 50       # ros2_control's default for its update thread
@@ -112,6 +113,8 @@ class RealtimePriority:
         import threading
         self.tid = threading.get_native_id()
         self.granted = False
+        if os.environ.get("DELTA_ROS_REALTIME", "1") == "0":
+            return
         try:
             self._old = (os.sched_getscheduler(self.tid), os.sched_getparam(self.tid))
             os.sched_setscheduler(self.tid, os.SCHED_FIFO, os.sched_param(priority))
