@@ -201,6 +201,8 @@ class ControllerNode(Node):
         return self._last_ns if self._last_ns is not None else self.get_clock().now().nanoseconds
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
+        # the time of receipt: checking a long trajectory must not make it stale
+        now = self._now_ns()
         try:
             pts = parse_joint_trajectory(msg, self._names)
         except MessageError as exc:
@@ -211,7 +213,6 @@ class ControllerNode(Node):
         except MessageError as exc:
             self.refusals.refuse("joint_trajectory", exc)
             return
-        now = self._now_ns()
         start = pts.start_ns if pts.start_ns > 0 else now
         current = self._desired(start)
         if pts.empty:                                   # stop: hold where the desired is

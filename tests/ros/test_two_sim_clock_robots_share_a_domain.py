@@ -23,6 +23,11 @@ def test_two_namespaced_sim_clock_robots_run_side_by_side(ros_domain):
             delta_ros.Pipeline(robot="3pus", namespace="/robot2", **kw) as r2:
         # both loops run now, each on its background executor
         s1, s2 = r1.wait_done(), r2.wait_done()
+        # robot 2's participant came up after robot 1's: on a loaded machine discovery can take
+        # longer than the two short runs
+        r1.wait_for(lambda: r1.monitor.count_publishers("/robot2/clock") >= 1
+                    and r1.monitor.count_publishers("/robot2/joint_states") >= 1, 20.0,
+                    "robot 2 in robot 1's graph")
         graph = dict(r1.monitor.get_topic_names_and_types())
         tracks = [p.monitor.platform_track() for p in (r1, r2)]
         clock_pubs = {t: r1.monitor.count_publishers(t) for t in ("/clock", "/robot1/clock", "/robot2/clock")}
