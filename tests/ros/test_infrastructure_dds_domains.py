@@ -55,3 +55,36 @@ def test_leased_domains_are_distinct_valid_and_reusable_after_release(tmp_path):
 
 def test_every_test_gets_its_own_domain_in_the_environment(ros_domain):
     assert os.environ["ROS_DOMAIN_ID"] == str(ros_domain)
+
+
+def test_many_participants_on_one_host_all_discover_each_other(ros_domain):
+    """Loopback discovery goes by unicast to guessed ports; each participant of a host takes the next
+    pair.  Fast DDS guesses 4 by default, so the 6th and 7th participant of a domain (a two-robot run
+    has more than ten) never met: the profile raises the range.  Nine participants here."""
+    import time
+
+    import rclpy
+    from rclpy.context import Context
+
+    ctxs, nodes = [], []
+    try:
+        for i in range(9):
+            ctx = Context()
+            rclpy.init(context=ctx, domain_id=ros_domain, args=[])
+            ctxs.append(ctx)
+            nodes.append(rclpy.create_node(f"peer{i}", context=ctx))
+        want = {f"peer{i}" for i in range(9)}
+        deadline = time.monotonic() + 20.0
+        seen = {}
+        while time.monotonic() < deadline:
+            seen = {n.get_name(): set(n.get_node_names()) for n in nodes[-3:]}
+            if all(want <= s for s in seen.values()):
+                break
+            time.sleep(0.2)
+        missing = {k: sorted(want - v) for k, v in seen.items() if not want <= v}
+        assert not missing, f"participants that never discovered each other: {missing}"
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        for c in ctxs:
+            rclpy.shutdown(context=c)
