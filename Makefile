@@ -1,6 +1,6 @@
 # Every target bootstraps .venv on first use (python3 -m venv + editable
-# install with the dev and ROS extras), so a fresh clone needs only `make demo`
-# or `make test`.
+# install with the dev and ROS extras, then every compiled kernel compiled once
+# into numba's cache: ~2 min), so a fresh clone needs only `make demo` or `make test`.
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -18,6 +18,7 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[dev,ros]"
+	$(PY) -m delta_core.warm
 	touch $(STAMP)
 
 # The main job: the 3RUS reference circle through trajectory -> IK -> controller

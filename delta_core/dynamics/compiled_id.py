@@ -280,7 +280,7 @@ def batch(p, model, P, dP, ddP, tau):
     return -1, OK, -1, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)      # nogil: the hardware planner steps the axes on another thread meanwhile
 def joint_batch(p, model, Q, dQ, ddQ, tau, tau_g):
     """τ = M̄ q̈ + C̄ q̇ + ḡ (4.12) and ḡ at joint states (N, 3), by the compiled kernel.
 
