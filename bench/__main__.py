@@ -6,7 +6,7 @@ import sys
 import time
 
 MODULES = ("bench.core_bench", "bench.pinocchio_bench", "bench.loop_bench", "bench.sim_bench", "bench.study_bench",
-           "bench.hardware_bench", "bench.ros_bench")
+           "bench.hardware_bench", "bench.firmware_bench", "bench.ros_bench")
 
 
 def main(argv=None) -> int:

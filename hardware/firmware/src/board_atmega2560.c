@@ -14,9 +14,11 @@
  * driven by its timer's output-compare unit in toggle mode: the rising edge
  * is made by the hardware on the tick the segment names (OCRnA = tick - 1
  * matches one timer clock before, the pin toggles as TCNT reaches the tick);
- * the interrupt then programs the falling edge STEP_PULSE_TICKS later, waits
- * for it and programs the next rising edge.  Timer5 (same clock) gives the
- * millisecond tick and, with it, the high part of the 32-bit board clock.
+ * the interrupt then programs the falling edge, computes the next step from
+ * the segment while the pulse is high, waits for the falling edge and
+ * programs the next rising edge (docs/firmware.md, "How a step is timed").
+ * Timer5 (same clock) gives the millisecond tick and, with it, the high part
+ * of the 32-bit board clock.
  */
 #include <avr/interrupt.h>
 #include <avr/io.h>
