@@ -142,7 +142,9 @@ now = time.monotonic()
 t0_mono = now + (job.t0_tick - b.clock.board_tick(now)) / b.identity.clock_hz
 print(json.dumps(dict(t0_tick=job.t0_tick, t0_mono=t0_mono, commanded=job.plan.steps_commanded,
                       time_scale=job.plan.time_scale)), flush=True)
-job.wait(30)
+while job.report is None and job.error is None:      # the board's own clock, for the killer
+    print(json.dumps(dict(tick=b.status().clock)), flush=True)
+    time.sleep(0.02)
 """
 
 
@@ -156,16 +158,19 @@ def test_host_killed_mid_motion_watchdog_ramp_on_the_pins_and_a_new_host_clears(
                          stderr=subprocess.PIPE, text=True, env=env)
     try:
         info = json.loads(p.stdout.readline())
-        kill_at = info["t0_mono"] + 0.3 * info["time_scale"]    # a third into the circle (as slowed)
-        time.sleep(max(0.0, kill_at - time.monotonic()))
-        killed = time.monotonic()
+        f = dut.clock_hz
+        # a third into the circle (as slowed), on the board's clock as the host last read it (a
+        # simulated board on a loaded machine can lag wall time): that tick is the kill's, within
+        # the ~20 ms between the host's status requests
+        kill_at = info["t0_tick"] + int(0.3 * info["time_scale"] * f)
+        kill_tick, end = 0, time.monotonic() + 10.0
+        while kill_tick < kill_at and time.monotonic() < end:
+            kill_tick = json.loads(p.stdout.readline())["tick"]
         p.send_signal(signal.SIGKILL)
         p.wait(5)
     finally:
         if p.poll() is None:
             p.kill()
-    f = dut.clock_hz
-    kill_tick = info["t0_tick"] + int((killed - info["t0_mono"]) * f)
     time.sleep(0.6)                                             # watchdog (150 ms) + the ramp
     new = dut.host(cfg, robot=robot, activate=False)
     st = new.status()
@@ -183,13 +188,11 @@ def test_host_killed_mid_motion_watchdog_ramp_on_the_pins_and_a_new_host_clears(
         t, d = dut.steps(j)
         assert x0[j] + int(d.sum()) == pos[j], "the new host reads the position the pins went to"
         assert t.size < info["commanded"][j]                    # stopped before the end of the circle
-        # it was moving when the host died (kill_tick is the host's estimate of the board clock: a
-        # simulated board on a loaded machine can lag its wall-clock lock by some 10 ms)
-        assert t[-1] > kill_tick - f // 20
+        assert t[-1] > kill_tick - f // 100                      # it was moving when the host died
         # the watchdog fires 150 ms after the last frame the board received (the host's last bytes
         # may still be crossing the wire at the kill: <= 8 frames of 166 bytes, 0.12 s), then the
         # stop ramp at max_accel ends within v/a
-        assert (t[-1] - kill_tick) / f <= 0.15 + 0.12 + v_peak / a + 0.01, (t[-1] - kill_tick) / f
+        assert (t[-1] - kill_tick) / f <= 0.15 + 0.12 + v_peak / a + 0.01 + 0.03, (t[-1] - kill_tick) / f
         # the speed when the ramp began: the fastest pulses of the last 0.1 s (the ramp lasts at most
         # v/a < 0.06 s; the watchdog fires 150 ms after the last frame, which may precede the kill
         # by up to a heartbeat when the host was waiting for queue room)

@@ -41,14 +41,15 @@
 #endif
 
 /* Step rates the board sustains (identity), measured in simavr with
- * hardware/firmware/sim/measure.py and stated with ~10 % margin: three axes
- * stepping on the same ticks ran exactly up to 29 600 steps/s each (88 900
- * in total); see docs/firmware.md, "Measured figures". */
+ * hardware/firmware/sim/measure.py: three axes stepping on the same ticks
+ * ran exactly up to 26 600-29 600 steps/s each (79 900-88 900 in total; the
+ * spread comes from where the UART interrupts fall), stated here with a
+ * margin below the lower figure; see docs/firmware.md, "Measured figures". */
 #ifndef MAX_RATE_AXIS
-#define MAX_RATE_AXIS 27000UL
+#define MAX_RATE_AXIS 25000UL
 #endif
 #ifndef MAX_RATE_TOTAL
-#define MAX_RATE_TOTAL 80000UL
+#define MAX_RATE_TOTAL 75000UL
 #endif
 
 /* A segment that starts an idle axis must have its first step at least this

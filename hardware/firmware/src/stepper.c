@@ -380,11 +380,11 @@ static void decelerate_axis(uint8_t k)
         float acc = (float)c->max_accel;
         float nf = floorf(v * v / (2.0f * acc));
         uint16_t n = nf > 60000.0f ? 60000 : (uint16_t)nf;
-        if (n >= 2) {
+        if (n >= 1) {
             /* pieces halving the steps still to go (n/2, n/4, ... 1): the
              * intervals grow as 1/sqrt(steps to go), so within each piece a
              * linear change fits them to a few %, up to the last steps */
-            uint16_t N = n - 1, j0 = 0, m = n;
+            uint16_t N = n, j0 = 0, m = n;      /* n steps: at rest within sqrt(2a) */
             float t0 = 0.0f;
             while (j0 < N && np < RAMP_PIECES) {
                 m /= 2;
