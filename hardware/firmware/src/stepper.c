@@ -422,10 +422,11 @@ static void decelerate_axis(uint8_t k)
     }
     int32_t p1 = position_after_pushed(k);
     uint16_t total = 0;
+    uint8_t nq = 0;
     if (mode == RT_STEP) {
         uint8_t neg = (a->dirpin ? 1 : 0) ^ (c->dir_sign < 0 ? 1 : 0);
         int64_t room = neg ? (int64_t)p1 - c->min_steps : (int64_t)c->max_steps - p1;
-        for (uint8_t p = 0; p < np && room > 0; p++) {
+        for (uint8_t p = 0; p < np && room > 0; p++, nq++) {
             struct seg *s = &ramp[p];
             if ((int64_t)s->count > room)
                 s->count = room;
@@ -434,8 +435,9 @@ static void decelerate_axis(uint8_t k)
             s->flags |= (neg ? SEG_NEG : 0) | (a->dirpin ? SEG_DIRPIN : 0);
             if (p == np - 1 || room == 0)
                 s->flags |= SEG_FINAL;
-            qpush(k, s);
         }
+        if (nq)
+            qpush(k, &ramp[0]);  /* the first piece (half the ramp) before the programmed step rises */
         c->planned = p1 + (neg ? -(int32_t)total : (int32_t)total);
     } else {
         c->planned = p1;
@@ -443,6 +445,8 @@ static void decelerate_axis(uint8_t k)
     f->final_pushed = 1;
     c->stopping = mode == RT_STEP;
     board_irq_restore(st);
+    for (uint8_t p = 1; p < nq; p++)    /* the rest with the interrupts on: the other axes keep time */
+        qpush(k, &ramp[p]);
 }
 
 void stepper_decelerate(void)
