@@ -24,7 +24,6 @@ import math
 import os
 import statistics
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -172,144 +171,13 @@ def _png(name, logs, errs, out_dir, start_tick):
     print(f"  wrote {path}")
 
 
-# ------------------------------------------------------------------ the firmware board (simavr)
-
-FW_STEP_VECTORS = ("17", "32", "42")        # TIMER1/3/4 COMPA: the step interrupts of axes 1..3
-FW_ISR_ENTRY_CYCLES = 8                     # hardware entry + RETI, not seen by simavr's vector hook
-
-
-def firmware_size(elf) -> dict:
-    """Flash and RAM use from avr-size (program = .text + .data, data = .data + .bss)."""
-    import re
-    import subprocess
-    out = subprocess.run(["avr-size", "--format=avr", "--mcu=atmega2560", str(elf)], capture_output=True,
-                         text=True, timeout=30).stdout
-    prog = re.search(r"Program:\s+(\d+) bytes", out)
-    data = re.search(r"Data:\s+(\d+) bytes", out)
-    return dict(flash=int(prog.group(1)) if prog else math.nan, ram=int(data.group(1)) if data else math.nan)
-
-
-def _firmware_run(traj, cfg, robot, x0, elf=None, harness=None):
-    """Stream ``traj`` through the firmware in simavr: (RunReport, plan, t0 tick, edges, stats)."""
-    from hardware.firmware_sim import FirmwareSim
-    sim = FirmwareSim(elf, harness=harness)
-    port = sim.start()
-    try:
-        b = Board(port, cfg, robot=robot, start_delay_s=0.35, horizon_s=0.6, urgent_s=0.45)
-        b.open()
-        try:
-            b.home(steps=x0)
-            b.configure()
-            b.activate()
-            job = b.stream(traj)
-            rep = job.wait(traj.duration * 3 + 10)
-        finally:
-            b.close()
-        sim.stop()
-        return rep, job.plan, job.t0_tick, sim.edges(), sim.stats()
-    finally:
-        sim.cleanup()
-
-
-def _pins_exact(pl, t0, edges) -> bool:
-    return all(np.array_equal(edges.step_ticks[j], pl.axes[j].exec_ticks + t0) for j in range(3))
-
-
-def max_aggregate_rate(elf, harness, rates=(20e3, 30e3, 40e3, 50e3, 60e3, 70e3, 80e3), hold_s=0.25):
-    """Highest per-axis rate r (three axes at r at once) whose pulses land exactly on the planned ticks.
-
-    A build with raised identity limits (so that the board accepts the rates
-    under test); each trial ramps to r, holds it ``hold_s`` and comes back.
-    """
-    best, notes = 0.0, []
-    for r in rates:
-        cfg = BoardConfig().with_axes(max_step_rate_hz=min(r * 1.2, 200e3), max_accel_steps_s2=2e7,
-                                      min_steps=-10 ** 7, max_steps=10 ** 7)
-        spu = cfg.steps_per_unit[0]
-        T = hold_s + 0.1
-        t = np.linspace(0, T, 401)
-        v = r / spu
-        ramp = 0.05                                      # 50 ms smooth ramps up and down
-        u = np.clip(np.minimum(t, T - t) / ramp, 0, 1)
-        vel = v * (u * u * (3 - 2 * u))
-        q = np.concatenate(([0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) * np.diff(t))))
-        q3 = np.stack([q, q, q], 1)
-        traj = JointTrajectory(t, q3, np.stack([vel] * 3, 1))
-        try:
-            rep, pl, t0, edges, _ = _firmware_run(traj, cfg, None, (0, 0, 0), elf, harness)
-            ok = rep.steps_executed == rep.steps_commanded and _pins_exact(pl, t0, edges)
-        except Exception as exc:                         # the trial's outcome is the figure
-            ok = False
-            notes.append(f"{r / 1e3:.0f} kHz: {type(exc).__name__}: {' '.join(str(exc).split())[:120]}")
-        print(f"  firmware, 3 axes at {r / 1e3:.0f} kHz each: {'exact' if ok else 'FAILED'}", flush=True)
-        if not ok:
-            break
-        best = r
-    return 3 * best, notes
-
-
-def firmware_report(rep_out) -> None:
-    """Figures of the ATmega2560 firmware in simavr (cycle-accurate: the chip's figures)."""
-    from hardware import firmware_sim as fs
-    if fs.missing_tools():
-        print(f"  firmware: skipped ({fs.toolchain_message()})")
-        rep_out.add("firmware figures", math.nan, "", note=f"not measured: {fs.toolchain_message()}")
-        return
-    elf, harness = fs.ensure_built()
-    size = firmware_size(elf)
-    rep_out.add("flash use", size["flash"], "bytes", aim=("<=", 253_952), note="of 256 KB (8 KB bootloader)")
-    rep_out.add("RAM use (data + bss)", size["ram"], "bytes", aim=("<=", 8192), note="of 8 KB")
-    print(f"  firmware: flash {size['flash']} B, RAM {size['ram']} B", flush=True)
-    robot, traj = circle("3rus")
-    cfg = config("3rus", robot).with_axes()
-    x0 = [math.floor(v + 0.5) for v in cfg.to_steps(traj.q[0])]
-    try:
-        rep, pl, t0, edges, stats = _firmware_run(traj, cfg, robot, x0)
-        vec = stats["vectors"]
-        isr = sum(vec.get(v, {}).get("cycles", 0) + FW_ISR_ENTRY_CYCLES * vec.get(v, {}).get("count", 0)
-                  for v in FW_STEP_VECTORS)
-        share = isr / (traj.duration * stats["f_cpu"])
-        exact = rep.steps_executed == rep.steps_commanded and _pins_exact(pl, t0, edges)
-        rep_out.add("CPU share of the step interrupts, fast 3RUS circle", 100 * share, "%",
-                    note=f"{sum(rep.steps_commanded)} pulses in {traj.duration:g} s; pins exact: {exact}")
-        rep_out.add("link host→board, fast 3RUS circle", 100 * rep.link_utilisation, "% of 115200 baud",
-                    note=f"{rep.bytes_sent} bytes, {rep.retransmits} retransmits")
-        print(f"  firmware circle: step ISRs {100 * share:.1f} % CPU, link {100 * rep.link_utilisation:.1f} %, "
-              f"exact on the pins: {exact}", flush=True)
-    except Exception as exc:                             # recorded, not hidden: the figure is missing
-        msg = " ".join(str(exc).split())[:160]
-        print(f"  firmware circle: FAILED ({type(exc).__name__}: {msg})", flush=True)
-        rep_out.add("CPU share of the step interrupts, fast 3RUS circle", math.nan, "%",
-                    note=f"not measured: {type(exc).__name__}: {msg}")
-    fast_build = Path(os.environ.get("BENCH_OUT", "out/bench")) / "firmware-fast-limits"
-    import subprocess
-    r = subprocess.run(["make", "-s", "-C", str(fs.FIRMWARE_DIR), f"BUILD={fast_build.resolve()}", "all", "sim",
-                        "CONFIG=-DMAX_RATE_AXIS=200000UL -DMAX_RATE_TOTAL=600000UL"],
-                       capture_output=True, text=True, timeout=300)
-    if r.returncode != 0:
-        rep_out.add("max aggregate step rate, 3 axes", math.nan, "steps/s", aim=(">=", 120_000),
-                    note=f"not measured: build failed: {r.stderr.strip()[-160:]}")
-        return
-    total, notes = max_aggregate_rate(fast_build.resolve() / "firmware.elf", fast_build.resolve() / "delta-sim")
-    rep_out.add("max aggregate step rate, 3 axes stepping at once", total, "steps/s", aim=(">=", 120_000),
-                baseline="Klipper's documented 16 MHz AVR figure: 99 000 steps/s (3 steppers)",
-                note="highest 3 x r with every pulse on its planned tick (10 kHz steps); " + "; ".join(notes))
-
-
 def main(argv=None) -> int:
     """Print the figures; ``argv`` defaults to none (so ``python -m bench`` can call main())."""
     ap = argparse.ArgumentParser(prog="python -m bench.hardware_bench")
     ap.add_argument("--out", default=os.environ.get("OUT", "out"), help="directory for the PNGs")
     ap.add_argument("--reps", type=int, default=15)
-    ap.add_argument("--no-firmware", action="store_true", help="skip the firmware figures (simavr)")
-    ap.add_argument("--firmware-only", action="store_true", help="only the firmware figures")
     args = ap.parse_args([] if argv is None else argv)
     from .results import Report
-    if args.firmware_only:
-        fw_rep = Report("firmware", "Main-board firmware (ATmega2560 in simavr, cycle-accurate: the chip's figures)")
-        firmware_report(fw_rep)
-        fw_rep.save()
-        return 0
     print("hardware: PC <-> Main board link (emulated board on a pty, pyserial host)")
     plan_rep = Report("planning", "Hardware planning speed (fast circles, T = 1 s; wall clock, median)")
     for name in ("3rus", "3pus"):
@@ -324,11 +192,6 @@ def main(argv=None) -> int:
                               f"{fig['plan_x_rt']:.0f}× (same run)",
                      note=f"{fig['plan_tau_ms']:.1f} ms a plan (reference {fig['ref_tau_ms']:.0f} ms)")
     plan_rep.save()
-    if not args.no_firmware:
-        print("hardware: the ATmega2560 firmware in simavr (cycle-accurate)")
-        fw_rep = Report("firmware", "Main-board firmware (ATmega2560 in simavr, cycle-accurate: the chip's figures)")
-        firmware_report(fw_rep)
-        fw_rep.save()
     return 0
 
 
