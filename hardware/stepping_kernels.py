@@ -38,6 +38,19 @@ def _polyval(cx, p, s, deg):
 
 
 @njit(cache=True, nogil=True)
+def _fdiv(a, b):
+    """a / b as numpy computes it (±inf, NaN for 0/0): numba raises ZeroDivisionError instead.
+
+    A monotone piece of zero length in s (a knot that is also an extremum) has span_s = 0.
+    """
+    if b != 0.0:
+        return a / b
+    if a == 0.0 or a != a:
+        return np.nan
+    return np.inf if (a > 0.0) == (np.copysign(1.0, b) > 0.0) else -np.inf
+
+
+@njit(cache=True, nogil=True)
 def _clip03(x):
     """np.clip(x, 0, 3): a NaN stays NaN, -0.0 stays -0.0."""
     if x < 0.0:
@@ -99,8 +112,8 @@ def ideal(cx, d, piece, sa, sb, t_knots, h, xk, use_xk):
         span_x = b - a
         span_s[i] = sb[i] - sa[i]
         safe[i] = span_x if span_x != 0 else 1.0
-        m0[i] = _clip03((span_x / dxa if dxa != 0 else 3.0) / span_s[i]) - 1.0
-        m1[i] = _clip03((span_x / dxb if dxb != 0 else 3.0) / span_s[i]) - 1.0
+        m0[i] = _clip03(_fdiv(span_x / dxa if dxa != 0 else 3.0, span_s[i])) - 1.0
+        m1[i] = _clip03(_fdiv(span_x / dxb if dxb != 0 else 3.0, span_s[i])) - 1.0
     ext_t[M], ext_x[M] = t_knots[t_knots.size - 1], xb[M - 1]
     kmin, kmax = _arg_extreme(ext_x, 1.0), _arg_extreme(ext_x, -1.0)
     times, dirs = np.empty(total), np.empty(total, np.int8)
