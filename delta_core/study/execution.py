@@ -128,12 +128,14 @@ def _on_dask(spec, parts, scheduler, workers, progress, client):
             else:
                 own_client = Client(scheduler)
             client = own_client
-        spec_f = client.scatter(spec, broadcast=True)
-        futs = client.map(run_chunk, [spec_f] * len(parts), parts, pure=False, retries=3)
+        # the spec travels inside each task (a few kB), not scattered once: scattered data lives on
+        # the workers it was sent to, and a killed worker took it with it (tasks then "cancelled")
+        futs = client.map(run_chunk, [spec] * len(parts), parts, pure=False, retries=3)
         index = {f.key: i for i, f in enumerate(futs)}
         results = [None] * len(parts)
-        for n, (fut, res) in enumerate(as_completed(futs, with_results=True), 1):
-            results[index[fut.key]] = res
+        for n, (fut, res) in enumerate(as_completed(futs, with_results=True, raise_errors=False), 1):
+            i = index[fut.key]
+            results[i] = _settled(client, spec, parts[i], fut, res)
             if progress:
                 progress(n / len(parts), f"{sum(len(parts[i]) for i in range(len(parts)) if results[i] is not None)}"
                                          f"/{sum(len(p) for p in parts)} runs")
@@ -143,6 +145,33 @@ def _on_dask(spec, parts, scheduler, workers, progress, client):
             own_client.close()
         if own_cluster is not None:
             own_cluster.close()
+
+
+def _settled(client, spec, part, fut, res, attempts: int = 3):
+    """A chunk's results; a chunk lost with its worker (cancelled, or an error of the cluster rather
+    than of the run) is submitted again, up to ``attempts`` times: nothing accepted is lost."""
+    for _ in range(attempts):
+        if fut.status == "finished":
+            return res
+        exc = fut.exception() if fut.status == "error" else None
+        if exc is not None and not _is_cluster_error(exc):
+            raise exc                                    # the run itself failed: its own typed error
+        fut = client.submit(run_chunk, spec, part, pure=False)
+        try:
+            res = fut.result()
+        except Exception as e:                           # noqa: BLE001 — sorted out on the next round
+            if not _is_cluster_error(e) and fut.status == "error":
+                raise
+    if fut.status == "finished":
+        return res
+    raise InputError("scheduler", f"the chunk of rows {part[0].row}..{part[-1].row} was lost {attempts + 1} times "
+                                  "with its workers (is the cluster shutting down?)")
+
+
+def _is_cluster_error(exc) -> bool:
+    from distributed.client import FutureCancelledError
+    from distributed.scheduler import KilledWorker
+    return isinstance(exc, (FutureCancelledError, KilledWorker, OSError, TimeoutError))
 
 
 def rerun_row(spec, row: int, stream: int = 0) -> dict:
