@@ -50,7 +50,6 @@ def _inverse_dynamics(desc) -> None:
     for model in (1, 2):
         compiled_id.inverse_dynamics_point(desc, P[0], z[0], z[0], model)
         compiled_id.inverse_dynamics_torques(desc, P, z, z, model)
-    compiled_id.joint_trajectory(desc, P, z, z)
     q = compiled_id.joint_trajectory(desc, P, z, z)
     if q is not None:
         compiled_id.joint_torques_and_gravity(desc, q[0], q[1], q[2])

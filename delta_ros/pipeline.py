@@ -327,14 +327,8 @@ class Pipeline:
     def trigger(self, service: str, timeout: float = 30.0) -> str:
         """Call a std_srvs/Trigger service of the run ('simulator/reset'); its message."""
         from std_srvs.srv import Trigger
-        cli = self.monitor.create_client(Trigger, service)
-        try:
-            self.wait_for(cli.service_is_ready, timeout, f"the service {qualified(self.opts, service)}")
-            fut = cli.call_async(Trigger.Request())
-            self.wait_for(fut.done, timeout, f"the answer of {qualified(self.opts, service)}")
-        finally:
-            self.monitor.destroy_client(cli)
-        res = fut.result()
+        res = self._call(Trigger, service, Trigger.Request(), timeout,
+                         (f"the service {qualified(self.opts, service)}", f"the answer of {qualified(self.opts, service)}"))
         if not res.success:
             raise RunError(f"{qualified(self.opts, service)} refused: {res.message}")
         return res.message
@@ -348,26 +342,29 @@ class Pipeline:
                "shutdown": Transition.TRANSITION_UNCONFIGURED_SHUTDOWN}
         if label not in ids:
             raise RunError(f"transition must be one of {', '.join(ids)}, got {label!r}")
-        cli = self.monitor.create_client(ChangeState, f"{node}/change_state")
-        try:
-            self.wait_for(cli.service_is_ready, timeout, f"{node}/change_state")
-            fut = cli.call_async(ChangeState.Request(transition=Transition(id=ids[label])))
-            self.wait_for(fut.done, timeout, f"the {label} transition of {node}")
-        finally:
-            self.monitor.destroy_client(cli)
-        return bool(fut.result().success)
+        res = self._call(ChangeState, f"{node}/change_state", ChangeState.Request(transition=Transition(id=ids[label])),
+                         timeout, (f"{node}/change_state", f"the {label} transition of {node}"))
+        return bool(res.success)
 
     def lifecycle_state(self, node: str, timeout: float = 30.0) -> str:
         """The current lifecycle state of a managed node ('unconfigured', 'inactive', 'active', ...)."""
         from lifecycle_msgs.srv import GetState
-        cli = self.monitor.create_client(GetState, f"{node}/get_state")
+        res = self._call(GetState, f"{node}/get_state", GetState.Request(), timeout,
+                         (f"{node}/get_state", f"the state of {node}"))
+        return res.current_state.label
+
+    def _call(self, srv_type, name: str, request, timeout: float, what: tuple):
+        """One service call from the monitor node: wait for the server, call, wait for the answer.
+
+        ``what``: how a timed-out wait names (the server, the answer)."""
+        cli = self.monitor.create_client(srv_type, name)
         try:
-            self.wait_for(cli.service_is_ready, timeout, f"{node}/get_state")
-            fut = cli.call_async(GetState.Request())
-            self.wait_for(fut.done, timeout, f"the state of {node}")
+            self.wait_for(cli.service_is_ready, timeout, what[0])
+            fut = cli.call_async(request)
+            self.wait_for(fut.done, timeout, what[1])
         finally:
             self.monitor.destroy_client(cli)
-        return fut.result().current_state.label
+        return fut.result()
 
     # -- publishing ---------------------------------------------------------------------
     def _publisher(self, msg_type, topic: str, qos):

@@ -14,21 +14,12 @@ import sys
 
 
 def _plan_once(desc) -> None:
-    """The hardware planner's kernels and its compiled torque check, on one short move."""
-    import numpy as np
-
-    from delta_core.errors import DeltaError
-    from delta_core.kinematics import inverse_kinematics
-    from hardware import BoardConfig, JointTrajectory, plan
+    """The hardware planner's kernels and its compiled torque check, as the stepper bridge warms them."""
+    from delta_ros.nodes.stepper_bridge import warm_up_planner
     from hardware.stepping import warm_kernels
 
     warm_kernels()
-    q = inverse_kinematics(desc, np.asarray(desc.home, float)).q
-    try:
-        plan(JointTrajectory.min_jerk(q, q + 1e-3, 0.1), BoardConfig.from_description(desc),
-             clock_hz=10_000_000, robot=desc)
-    except DeltaError:
-        pass            # a refusal went through the same checks
+    warm_up_planner(desc)
 
 
 def pytest_configure(config):
