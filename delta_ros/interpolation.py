@@ -8,6 +8,8 @@ values are returned, after it the last position is held at rest.  No ROS imports
 """
 from __future__ import annotations
 
+from bisect import bisect_right
+
 import numpy as np
 
 
@@ -65,6 +67,7 @@ class PiecewiseSpline:
         else:
             self._c = np.zeros((0, 6, n))
         self._zero = np.zeros(n)
+        self._knots = self._coef = None   # the knots and coefficients as lists (made on first use)
 
     @property
     def end_ns(self) -> int:
@@ -80,12 +83,17 @@ class PiecewiseSpline:
             return self.x[-1].copy(), self._zero.copy(), self._zero.copy()
         if t_ns < t[0]:       # before the first knot and no start state: hold it
             return self.x[0].copy(), self._zero.copy(), self._zero.copy()
-        i = int(np.searchsorted(t, t_ns, side="right")) - 1
+        if self._knots is None:         # Python lists: a controller evaluates once per cycle, and
+            self._knots = t.tolist()    # numpy's per-call cost on (n,) arrays is most of an evaluation
+            self._coef = self._c.tolist()
+        i = bisect_right(self._knots, int(t_ns)) - 1
         # τ from integer nanoseconds: exactly 0 at a knot, where the
         # polynomial returns the knot's own values (c0, c1, 2·c2) exactly.
-        tau = (int(t_ns) - int(t[i])) * 1e-9
-        c = self._c[i]
-        x = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
-        dx = c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4] + tau * 5 * c[5])))
-        ddx = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
-        return x, dx, ddx
+        tau = (int(t_ns) - self._knots[i]) * 1e-9
+        x, dx, ddx = [], [], []
+        # per joint, the same operations in the same order as numpy's elementwise form would do
+        for c0, c1, c2, c3, c4, c5 in zip(*self._coef[i]):
+            x.append(c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5)))))
+            dx.append(c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5))))
+            ddx.append(2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5)))
+        return np.array(x), np.array(dx), np.array(ddx)

@@ -23,7 +23,8 @@ from . import diagnostics as dg
 from .convert import parse_platform_trajectory
 from .interpolation import PiecewiseSpline
 from .qos import hot_sub_events, subscription_qos
-from .validation import MessageError, stamp_ns
+from .cdr import NamesCache, joint_state_fields, pose_stamped_fields
+from .validation import NS_PER_S, MessageError
 
 
 def _deep() -> QoSProfile:
@@ -56,10 +57,12 @@ class Monitor(Node):
                                  event_callbacks=hot_sub_events())
         self.create_subscription(JointTrajectory, "joint_trajectory", self.joint_trajectories.append,
                                  subscription_qos(), event_callbacks=hot_sub_events())
+        # the per-cycle topics raw: read from the bytes (``cdr``), ~10x cheaper than message objects
+        self._names_cache = NamesCache()
         self.pose_sub = self.create_subscription(PoseStamped, "platform_pose", self._on_pose, _deep(),
-                                                 event_callbacks=hot_sub_events())
+                                                 event_callbacks=hot_sub_events(), raw=True)
         self.error_sub = self.create_subscription(JointState, "tracking_error", self._on_error, _deep(),
-                                                  event_callbacks=hot_sub_events())
+                                                  event_callbacks=hot_sub_events(), raw=True)
         self.create_subscription(DiagnosticArray, dg.TOPIC, self._on_diag, _deep(),
                                  event_callbacks=hot_sub_events())
 
@@ -74,15 +77,24 @@ class Monitor(Node):
         start = pts.start_ns or (0 if self.sim_clock else self.get_clock().now().nanoseconds)
         self.windows.append((start, pts))
 
-    def _on_pose(self, msg: PoseStamped) -> None:
-        p = msg.pose.position
-        self.pose_t.append(stamp_ns(msg.header.stamp))
-        self.pose_P.append((p.x, p.y, p.z))
+    def _on_pose(self, msg) -> None:
+        try:
+            sec, nsec, x, y, z = pose_stamped_fields(msg)
+        except MessageError as exc:
+            self.get_logger().warning(f"unusable platform pose: {exc}", throttle_duration_sec=1.0)
+            return
+        self.pose_t.append(int(sec) * NS_PER_S + int(nsec))
+        self.pose_P.append((x, y, z))
         self.pose_wall.append(time.perf_counter())
 
-    def _on_error(self, msg: JointState) -> None:
-        self.error_t.append(stamp_ns(msg.header.stamp))
-        self.error_v.append((*msg.position[:3], *msg.effort[:3]))
+    def _on_error(self, msg) -> None:
+        try:
+            sec, nsec, _, pos, _, eff = joint_state_fields(msg, self._names_cache)
+        except MessageError as exc:
+            self.get_logger().warning(f"unusable tracking error: {exc}", throttle_duration_sec=1.0)
+            return
+        self.error_t.append(int(sec) * NS_PER_S + int(nsec))
+        self.error_v.append((*pos[:3].tolist(), *eff[:3].tolist()))
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:

@@ -12,7 +12,10 @@ robot's order: forward_command_controller's convention).
 
 One command is computed per received joint state (event-driven, so a
 lock-step simulator and the controller advance together); its time is the
-state's stamp.  ``tracking_error`` (sensor_msgs/JointState, same stamp):
+state's stamp.  The law runs in compiled code by default (``compiled_law``:
+the core's ``CompiledUpdate``, one numba call per command, equal to the
+controller object's update to rounding, ~1e-16 relative); false runs the
+core's controller object itself.  ``tracking_error`` (sensor_msgs/JointState, same stamp):
 position = q − qᵈ, velocity = q̇ − q̇ᵈ, effort = the command.
 """
 from __future__ import annotations
@@ -25,6 +28,7 @@ import numpy as np
 from delta_core import load_robot
 from delta_core.control import CONTROLLERS, JointMeasurement, JointTarget, make_controller
 from delta_core.control.gains import GAIN_TYPES, load_gains
+from delta_core.control.single import CompiledUpdate, eligible
 from delta_core.errors import DeltaError
 
 from rclpy.clock import Clock, ClockType
@@ -35,14 +39,15 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from .. import diagnostics as dg
-from ..convert import parse_joint_trajectory, time_msg
+from .. import cdr, diagnostics as dg
+from ..cdr import joint_state_fields
+from ..convert import parse_joint_trajectory
 from ..interpolation import PiecewiseSpline
 from ..launching import run_node
 from ..params import Param, ParameterSet, robot_param
 from ..qos import control_qos, hot_pub_events, hot_sub_events, subscription_qos
-from ..validation import (MessageError, Refusals, check_age, float_array, joint_indices, stamp_ns,
-                          within_joint_limits)
+from ..validation import (NS_PER_S, MessageError, Refusals, check_age, float_array, joint_indices,
+                          stamp_ns, within_joint_limits)
 
 
 def gain_prefix(controller: str) -> str:
@@ -75,6 +80,7 @@ class ControllerConfig:
     max_state_age_s: float
     hold_without_trajectory: bool
     max_future_s: float = 1.0
+    law: object = None              # what computes τ: the controller or its CompiledUpdate
 
 
 def build_config(v) -> ControllerConfig:
@@ -92,14 +98,15 @@ def build_config(v) -> ControllerConfig:
         data.update(over)
         gains = load_gains(name, desc, dm, data)
     ctrl = make_controller(name, desc, dm, gains)
+    law = CompiledUpdate(ctrl) if v["compiled_law"] and eligible(ctrl) else ctrl
     # warm-up at home (first calls are slow: a real-time loop must not pay that in cycle 1)
     from delta_core.kinematics import inverse_kinematics
     q = inverse_kinematics(desc, np.asarray(desc.home, float)).q
     z = np.zeros(3)
-    ctrl.update(0.0, JointTarget(q, z, z), JointMeasurement(q, z))
-    ctrl.reset()
+    law.update(0.0, JointTarget(q, z, z), JointMeasurement(q, z))
+    law.reset()
     return ControllerConfig(desc, ctrl, float(v["max_state_age_s"]), bool(v["hold_without_trajectory"]),
-                            float(v["max_future_s"]))
+                            float(v["max_future_s"]), law)
 
 
 class ControllerNode(Node):
@@ -110,7 +117,9 @@ class ControllerNode(Node):
         self.cfg: ControllerConfig | None = None
         self._state_names = None         # the joint_states layout last seen, and its indices
         self._state_idx = None
-        self._cmd = Float64MultiArray()
+        self._cmd = cdr.Float64ArrayWriter(3)
+        self._err = None                  # tracking_error's writer (names set with the robot)
+        self._names_cache = cdr.NamesCache()
         self.refusals = Refusals(self)
         self.cycles = 0
         self.errors = 0
@@ -128,6 +137,9 @@ class ControllerNode(Node):
             Param("max_future_s", 1.0, "refuse joint states stamped more than this ahead of the node "
                   "clock (one bad stamp is refused alone; the stream after it is not); 0 = no check",
                   low=0.0),
+            Param("compiled_law", True, "compute the law in one compiled call per command (equal to the "
+                  "core's controller to rounding, ~1e-16 relative); false: the core's Python controller "
+                  "object (the reference), ~5x slower"),
             Param("hold_without_trajectory", True, "with no trajectory, hold the position found "
                   "(false: send nothing until a trajectory arrives, so a lock-step simulator waits)"),
         ], build_config, self._apply)
@@ -137,7 +149,7 @@ class ControllerNode(Node):
                                                event_callbacks=hot_pub_events())
         self.diag_pub = self.create_publisher(DiagnosticArray, dg.TOPIC, 10)
         self.create_subscription(JointState, "joint_states", self._on_state, control_qos(),
-                                 event_callbacks=hot_sub_events())
+                                 event_callbacks=hot_sub_events(), raw=True)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory,
                                  subscription_qos())
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -148,6 +160,7 @@ class ControllerNode(Node):
         changed_robot = self.cfg is not None and cfg.desc != self.cfg.desc
         self.cfg = cfg
         self._names = cfg.desc.joint_names
+        self._err = cdr.JointStateWriter(self._names, 3, 3, 3)
         self._state_names = None
         if changed_robot:
             self._reset_state()
@@ -159,7 +172,7 @@ class ControllerNode(Node):
         self._last_ns = None
         self._pending = None
         if self.cfg is not None:
-            self.cfg.controller.reset()
+            self.cfg.law.reset()
 
     def _on_reset(self, request, response):
         self._reset_state()
@@ -240,17 +253,19 @@ class ControllerNode(Node):
             self._answer()
 
     # -- control ---------------------------------------------------------------------
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state(self, msg) -> None:
+        """A joint state: its serialized bytes (the subscription is raw, see ``cdr``) or a JointState."""
         try:
-            if msg.name != self._state_names:        # checked once per layout, not per message
-                self._state_idx = joint_indices(msg.name, self._names, "name")
-                self._state_names = list(msg.name)
+            sec, nsec, names, position, velocity, _ = joint_state_fields(msg, self._names_cache)
+            if names != self._state_names:        # checked once per layout, not per message
+                self._state_idx = joint_indices(names, self._names, "name")
+                self._state_names = list(names)
             idx = self._state_idx
-            n = len(msg.name)
-            pos = float_array(msg.position, n, "position")
-            vel = float_array(msg.velocity, n, "velocity")
+            n = len(names)
+            pos = float_array(position, n, "position")
+            vel = float_array(velocity, n, "velocity")
             q, dq = pos[idx], vel[idx]
-            t_ns = stamp_ns(msg.header.stamp)
+            t_ns = int(sec) * NS_PER_S + int(nsec)
             if t_ns == 0 and self._t0_ns is None and not self.get_parameter("use_sim_time").value:
                 raise MessageError("header.stamp", "is zero (unset); if a simulator publishes /clock "
                                    "(clock:=sim), run this node with -p use_sim_time:=true", "stamp")
@@ -288,7 +303,7 @@ class ControllerNode(Node):
         qd, dqd, ddqd = des
         t = (t_ns - self._t0_ns) * 1e-9 if self._t0_ns else t_ns * 1e-9
         try:
-            tau = self.cfg.controller.update(t, JointTarget(qd, dqd, ddqd), JointMeasurement(q, dq))
+            tau = self.cfg.law.update(t, JointTarget(qd, dqd, ddqd), JointMeasurement(q, dq))
         except DeltaError as exc:
             self.errors += 1
             self.last_error = str(exc)
@@ -300,13 +315,10 @@ class ControllerNode(Node):
         self._pending = None
         self._last_ns = t_ns
         self.cycles += 1
-        cmd = self._cmd                  # reused: publish serializes it at once
-        cmd.data = tau.tolist()
-        self.effort_pub.publish(cmd)     # the command first: the plant waits for it, observers do not
-        err = JointState(name=list(self._names), position=(q - qd).tolist(),
-                         velocity=(dq - dqd).tolist(), effort=cmd.data)
-        err.header.stamp = time_msg(t_ns)
-        self.error_pub.publish(err)
+        # written as CDR bytes (``cdr``: no message objects per cycle)
+        self.effort_pub.publish(self._cmd.bytes(tau))  # first: the plant waits for it, observers do not
+        sec, nsec = divmod(t_ns, NS_PER_S)
+        self.error_pub.publish(self._err.bytes(sec, nsec, q - qd, dq - dqd, tau))
 
     def _publish_diagnostics(self) -> None:
         mode = self.mode

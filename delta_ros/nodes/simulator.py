@@ -39,7 +39,6 @@ for every node of that robot (the simulator publishes on it, the others'
 from __future__ import annotations
 
 import time
-from array import array
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +48,7 @@ from delta_core.dynamics.backend import backend
 from delta_core.errors import DeltaError
 from delta_core.kinematics import family, leg_rotations
 from delta_core.sim import Plant, PlantState, default_start, spec_disturbance
+from delta_core.sim.single_step import SingleStepper, eligible
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -60,13 +60,13 @@ from std_msgs.msg import ColorRGBA, Float64MultiArray
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .. import diagnostics as dg
+from .. import cdr, diagnostics as dg
 from ..convert import seconds_to_ns, time_msg
 from ..launching import run_node
 from ..loop_timing import LoopAccounting
 from ..params import Param, ParameterSet, robot_param
 from ..qos import control_qos, hot_pub_events, hot_sub_events
-from ..validation import MessageError, Refusals, float_array
+from ..validation import NS_PER_S, MessageError, Refusals, float_array
 
 FRAME = "base"
 
@@ -96,6 +96,7 @@ class SimulatorConfig:
     command_timeout_s: float
     clock_period_ns: int
     coords: object = None          # the model-1 backend of desc (passive joints and pose per step)
+    stepper: object = None         # the plant's one-call compiled step (None: plant.step)
 
 
 def build_config(v) -> SimulatorConfig:
@@ -113,6 +114,11 @@ def build_config(v) -> SimulatorConfig:
         P0 = default_start(desc) or desc.home
     st = plant.initial_state(P0)                  # refuses an unreachable start point
     plant.step(st, np.zeros(3), 1e-4)             # warm-up: no first-cycle latency spike
+    stepper = SingleStepper(plant) if eligible(plant) else None
+    if stepper is not None:
+        end = stepper.step(st, np.zeros(3), 1e-4)
+        stepper.coordinates(end.q, end.dq)
+        stepper.coordinates(st.q, st.dq)
     period_ns = seconds_to_ns(1.0 / v["rate_hz"])
     if abs(period_ns * v["rate_hz"] - 1e9) > 1e-3:
         raise ValueError(f"rate_hz {v['rate_hz']} has no whole-nanosecond period")
@@ -121,7 +127,8 @@ def build_config(v) -> SimulatorConfig:
     return SimulatorConfig(desc, plant, tuple(float(x) for x in P0), period_ns, v["clock"],
                            seconds_to_ns(v["duration_s"]), 1.0 / mr if mr > 0 else 0.0,
                            float(v["resend_period_s"]), float(v["command_timeout_s"]),
-                           seconds_to_ns(1.0 / cr) if cr > 0 else 0, backend(desc, 1))
+                           seconds_to_ns(1.0 / cr) if cr > 0 else 0, backend(desc, 1),
+                           stepper)
 
 
 class SimulatorNode(Node):
@@ -173,16 +180,17 @@ class SimulatorNode(Node):
                                                event_callbacks=hot_pub_events())
         self.pose_pub = self.create_publisher(PoseStamped, "platform_pose", control_qos(),
                                               event_callbacks=hot_pub_events())
-        self._js = JointState(name=self._names)
-        self._pose = PoseStamped()        # reused: only the stamp and the position change
-        self._pose.header.frame_id = FRAME
-        self._pose.pose.orientation.w = 1.0
+        # the per-cycle messages are written as CDR bytes (``cdr``: no message objects per cycle)
+        self._js = cdr.JointStateWriter(self._names, 9, 9, 9)
+        self._pose = cdr.PoseStampedWriter(FRAME)
+        self._clock_msg = ClockMsg()      # reused: only its stamp changes
+        self._ident_cache = cdr.NamesCache()
         self.marker_pub = self.create_publisher(MarkerArray, "robot_markers", 10)
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", control_qos(),
                                                event_callbacks=hot_pub_events())
         self.diag_pub = self.create_publisher(DiagnosticArray, dg.TOPIC, 10)
         self._cmd_sub = self.create_subscription(Float64MultiArray, "effort_commands", self._on_command,
-                                                 control_qos(), event_callbacks=hot_sub_events())
+                                                 control_qos(), event_callbacks=hot_sub_events(), raw=True)
         self._ident_sub = None        # tracking_error, in wall mode only (see start)
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -235,7 +243,7 @@ class SimulatorNode(Node):
                 # only to tell which state each command answers (see loop_timing)
                 self._ident_sub = self.create_subscription(JointState, "tracking_error",
                                                            self._on_tracking_error, control_qos(100),
-                                                           event_callbacks=hot_sub_events())
+                                                           event_callbacks=hot_sub_events(), raw=True)
             # the schedule starts at the first tick the executor runs (not at construction,
             # which may be long before anything spins): state 0 goes out then
             self._wall_origin_ns = None
@@ -298,8 +306,9 @@ class SimulatorNode(Node):
             return True
         # the state's time is k·dt, as in the core's closed loop (the disturbance reads it)
         st = PlantState(self.k * dt, self.state.q, self.state.dq)
+        step = self.cfg.stepper.step if self.cfg.stepper is not None else self.cfg.plant.step
         try:
-            self.state = self.cfg.plant.step(st, self.tau, dt)
+            self.state = step(st, self.tau, dt)
         except DeltaError as exc:
             self.last_error = str(exc)
             self.get_logger().error(f"plant stopped at t = {self.sim_time_s:.6f} s: {exc}")
@@ -311,9 +320,10 @@ class SimulatorNode(Node):
         return True
 
     # -- commands ---------------------------------------------------------------------
-    def _on_command(self, msg: Float64MultiArray) -> None:
+    def _on_command(self, msg) -> None:
+        """A command: its serialized bytes (the subscription is raw, see ``cdr``) or a Float64MultiArray."""
         try:
-            tau = float_array(msg.data, 3, "data")
+            tau = np.array(float_array(cdr.float64_array_data(msg), 3, "data"))   # a copy: bytes are read-only
         except MessageError as exc:
             self.refusals.refuse("effort_commands", exc)
             return
@@ -324,7 +334,7 @@ class SimulatorNode(Node):
             self.braked = False
             self.get_logger().info(f"first command at t = {self.sim_time_s:.6f} s: brakes released")
         if self.cfg.clock == "wall":
-            self._tau_values = tuple(msg.data)
+            self._tau_values = tuple(tau.tolist())
             self.timing.command_received(self._tau_values, time.perf_counter())
             self._got_command = True
             return
@@ -339,10 +349,15 @@ class SimulatorNode(Node):
         if self._step():
             self._publish()
 
-    def _on_tracking_error(self, msg: JointState) -> None:
-        if self.cfg.clock == "wall" and len(msg.effort) >= 3:
-            from ..validation import stamp_ns
-            self.timing.command_identified(tuple(msg.effort[:3]), stamp_ns(msg.header.stamp))
+    def _on_tracking_error(self, msg) -> None:
+        if self.cfg.clock != "wall":
+            return
+        try:
+            sec, nsec, _, _, _, effort = cdr.joint_state_fields(msg, self._ident_cache)
+        except MessageError:
+            return                      # only an aid to the accounting: nothing to refuse
+        if len(effort) >= 3:
+            self.timing.command_identified(tuple(effort[:3].tolist()), int(sec) * NS_PER_S + int(nsec))
 
     def _on_resend(self) -> None:
         if self.running and self.waiting and not self.done and self._pub_wall is not None \
@@ -438,19 +453,21 @@ class SimulatorNode(Node):
             self.done = True
             self.timing.settle()
         q, dq = self.state.q, self.state.dq
-        s, ds = model1_coordinates(cfg.desc, q, dq, cfg.coords)
-        stamp = time_msg(self.t_ns)
+        if cfg.stepper is not None:      # after a step: what it computed already
+            s, ds = cfg.stepper.coordinates(q, dq)
+        else:
+            s, ds = model1_coordinates(cfg.desc, q, dq, cfg.coords)
+        t = self.t_ns
+        sec, nsec = divmod(t, NS_PER_S)
         if cfg.clock == "sim":
-            t = self.t_ns
             if (not cfg.clock_period_ns or resend or self._last_clock_ns is None or self.done
                     or t - self._last_clock_ns >= cfg.clock_period_ns):
                 self._last_clock_ns = t
-                self.clock_pub.publish(ClockMsg(clock=stamp))
-        js = self._js                    # reused; float64 arrays are taken without per-value checks
-        js.position = array("d", s[:9])
-        js.velocity = array("d", ds[:9])
-        js.effort = array("d", (*self.tau, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
-        js.header.stamp = stamp
+                c = self._clock_msg.clock
+                c.sec, c.nanosec = sec, nsec
+                self.clock_pub.publish(self._clock_msg)
+        tau = self.tau
+        js = self._js.bytes(sec, nsec, s[:9], ds[:9], (tau[0], tau[1], tau[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
         if cfg.clock == "sim" and not self.done:
             self.waiting = True
         self._got_command = False
@@ -459,13 +476,10 @@ class SimulatorNode(Node):
             self.timing.state_published(self.t_ns, self._pub_wall)
         self.state_pub.publish(js)
         # the pose only feeds observers: after the state, off the controller's critical path
-        pose = self._pose
-        pose.header.stamp = stamp
-        pose.pose.position = Point(x=float(s[9]), y=float(s[10]), z=float(s[11]))
-        self.pose_pub.publish(pose)
+        self.pose_pub.publish(self._pose.bytes(sec, nsec, s[9], s[10], s[11]))
         if cfg.marker_period_s and self._pub_wall - self._last_marker >= cfg.marker_period_s:
             self._last_marker = self._pub_wall
-            self.marker_pub.publish(self.markers(q, s[9:12], stamp))
+            self.marker_pub.publish(self.markers(q, s[9:12].copy(), time_msg(t)))
 
     def markers(self, q, P, stamp) -> MarkerArray:
         """Base, arms (or sliders), rods and platform as line lists and spheres."""

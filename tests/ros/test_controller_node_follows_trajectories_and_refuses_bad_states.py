@@ -21,6 +21,19 @@ from helpers import Driver, sample_circle
 pytestmark = pytest.mark.ros
 NAMES = ("theta1", "theta2", "theta3")
 MS = 1_000_000
+# The node's default law is the core's compiled update (one numba call): the same terms and law as
+# the controller object, in another order of operations, so equal to rounding only (~1e-16 of
+# |τ| measured; 1e-12 leaves room for unlucky cancellations and is far below any physical
+# effect, ~1e-11 N·m).  The Python controller object stays the reference, and with
+# compiled_law:=false the node runs it itself and must equal it bit for bit.
+RTOL = 1e-12
+
+
+def _same(a, tau, exact=False) -> bool:
+    a, tau = np.asarray(a, dtype=float), np.asarray(tau, dtype=float)
+    if exact:
+        return np.array_equal(a, tau)
+    return a.shape == tau.shape and float(np.max(np.abs(a - tau))) <= RTOL * float(np.max(np.abs(tau)))
 
 
 def _state(t_ns, q, dq, names=NAMES, extra=0):
@@ -54,8 +67,10 @@ def _circle_joints(robot="3rus", n_ms=3000):
     return desc, t, ik
 
 
-def test_commands_equal_the_core_controller_on_the_interpolated_target(spinner, rig):
-    node, traj, states, efforts, errors = rig(controller="smc", design_model=2, gains="tuned")
+@pytest.mark.parametrize("compiled", [True, False])
+def test_commands_equal_the_core_controller_on_the_interpolated_target(spinner, rig, compiled):
+    node, traj, states, efforts, errors = rig(controller="smc", design_model=2, gains="tuned",
+                                              compiled_law=compiled)
     desc, t, ik = _circle_joints()
     start = node.get_clock().now().nanoseconds
     # every 5th point only: the controller has to interpolate between them
@@ -75,13 +90,13 @@ def test_commands_equal_the_core_controller_on_the_interpolated_target(spinner, 
         states.publish(_state(t_ns, q, dq, extra=3))   # passive joints in the message are fine
         spinner.until(lambda: len(efforts) == k + 1, 5.0, f"command {k}")
     for k, (tau, e, de) in enumerate(expected):
-        assert np.array_equal(np.array(efforts[k].data), tau)
+        assert _same(efforts[k].data, tau, exact=not compiled), (k, np.array(efforts[k].data) - tau)
     spinner.until(lambda: len(errors) == 12, 2.0, "tracking errors")
     for k, (tau, e, de) in enumerate(expected):
         assert list(errors[k].name) == list(NAMES)
         np.testing.assert_allclose(errors[k].position, e, rtol=0, atol=1e-15)
         np.testing.assert_allclose(errors[k].velocity, de, rtol=0, atol=1e-15)
-        assert np.array_equal(errors[k].effort, tau)
+        assert np.array_equal(errors[k].effort, efforts[k].data)    # the very command
     assert node.refusals.total == 0
 
 
@@ -94,7 +109,7 @@ def test_without_a_trajectory_it_holds_the_position_it_found(spinner, rig):
     spinner.until(lambda: efforts, 5.0, "a holding command")
     ref = make_controller("pd", desc, 1, "text")
     tau = ref.update(0.0, JointTarget(q0, np.zeros(3), np.zeros(3)), JointMeasurement(q0, np.zeros(3)))
-    assert np.array_equal(efforts[0].data, tau)          # gravity compensation at zero error
+    assert _same(efforts[0].data, tau)                    # gravity compensation at zero error
     assert np.all(np.abs(tau) > 0.5)
 
 
@@ -108,8 +123,8 @@ def test_without_hold_it_waits_and_answers_when_the_trajectory_arrives(spinner, 
     traj.publish(joint_trajectory_msg(NAMES, now, t, ik.q, ik.dq, ik.ddq))
     spinner.until(lambda: efforts, 5.0, "the answer to the waiting state")
     ref = make_controller("pd", desc, 1, "text")
-    assert np.array_equal(efforts[0].data, ref.update(0.0, JointTarget(ik.q[0], ik.dq[0], ik.ddq[0]),
-                                                      JointMeasurement(ik.q[0], ik.dq[0])))
+    assert _same(efforts[0].data, ref.update(0.0, JointTarget(ik.q[0], ik.dq[0], ik.ddq[0]),
+                                             JointMeasurement(ik.q[0], ik.dq[0])))
 
 
 def test_a_new_trajectory_replaces_the_old_from_its_start_and_an_empty_one_holds(spinner, rig):
