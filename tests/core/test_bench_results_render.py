@@ -49,3 +49,11 @@ def test_the_readme_gets_one_row_per_headline_with_the_range_of_its_group(tmp_pa
 def test_a_bad_aim_operator_is_refused():
     with pytest.raises(ValueError, match="aim operator"):
         Report("x").add("f", 1.0, "s", aim=("~", 3))
+
+
+def test_bench_runner_gives_options_to_the_one_module_named():
+    from bench.__main__ import MODULES, _split
+    assert _split(["ros_bench", "--out", "x"]) == (["ros_bench"], ["--out", "x"])
+    assert _split([]) == (list(MODULES), [])
+    with pytest.raises(SystemExit, match="exactly one module"):
+        _split(["core_bench", "sim_bench", "--runs", "3"])
