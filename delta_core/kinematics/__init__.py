@@ -250,6 +250,16 @@ def joint_rates(desc, q, P, dP, ddP=None):
     return dq, ddq
 
 
+def _check_rates(ds, dds, offset) -> None:
+    """Finite platform rates can still overflow the joint rates (a velocity of 1e300 m/s): refuse them."""
+    for name, a in (("velocity", ds), ("acceleration", dds)):
+        bad = ~np.isfinite(a).all(axis=1)
+        if bad.any():
+            raise InputError(f"inverse kinematics: joint {name}", "is not finite (the platform's velocities or "
+                             "accelerations are too large to give a usable result)",
+                             None if offset is None else int(np.argmax(bad)))
+
+
 def inverse_kinematics(desc, P, dP=None, ddP=None, check: bool = True) -> IKResult:
     """Closed-form IK of a platform point or trajectory, with rates (theory §3).
 
@@ -268,11 +278,14 @@ def inverse_kinematics(desc, P, dP=None, ddP=None, check: bool = True) -> IKResu
     act, pas = conditioning(desc, q, Pb)
     if check:
         _check(desc, Pb, q, margin, act, pas, None if single else 0)
-    dq, ddq = joint_rates(desc, q, Pb, dPb, ddPb)
-    a, b, da, db, dda, ddb = passive_angles(desc, q, Pb, dq, dPb, ddq, ddPb)
+    with np.errstate(over="ignore", invalid="ignore"):     # huge finite rates: refused below, not warned
+        dq, ddq = joint_rates(desc, q, Pb, dPb, ddPb)
+        a, b, da, db, dda, ddb = passive_angles(desc, q, Pb, dq, dPb, ddq, ddPb)
     s = np.concatenate((q, a, b, Pb), axis=1)
     ds = np.concatenate((dq, da, db, dPb), axis=1)
     dds = np.concatenate((ddq, dda, ddb, ddPb), axis=1)
+    if check:
+        _check_rates(ds, dds, None if single else 0)
     res = np.abs(rod_constraints(desc, s)).max(axis=-1)
     out = IKResult(q, dq, ddq, s, ds, dds, res, act, pas)
     return out.single() if single else out

@@ -539,3 +539,17 @@ def test_check_pose_sample_offset(robots):
     with pytest.raises(UnreachableError) as ei:
         check_pose(d, P[1], 5)
     assert ei.value.sample == 5
+
+
+@pytest.mark.parametrize("name", ["3rus", "3pus"])
+def test_finite_but_huge_platform_rates_are_refused_naming_the_sample(name):
+    """1e160 m/s is finite, its square is not: the joint rates must be refused, not returned as NaN."""
+    desc = load_robot(name)
+    P = np.tile(desc.home, (3, 1))
+    dP = np.zeros((3, 3))
+    dP[2, 0] = 1e160
+    with pytest.raises(InputError, match="not finite") as ei:
+        inverse_kinematics(desc, P, dP)
+    assert ei.value.sample == 2
+    ok = inverse_kinematics(desc, P[:2], dP[:2])            # the same poses at rest are fine
+    assert np.isfinite(ok.ddq).all()
