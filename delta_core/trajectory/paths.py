@@ -91,8 +91,24 @@ def _ellipse(center, a, b, omega, phase, e1, e2, t):
     return center + rel, dP, -(omega * omega) * rel
 
 
+def _periodic_in_plane(path) -> None:
+    """Validate the fields an ellipse, circle and helix share; derive the plane's basis (e1, e2, n)."""
+    object.__setattr__(path, "center", _tup3("center", path.center))
+    object.__setattr__(path, "period", _positive("period", path.period))
+    object.__setattr__(path, "phase", _number("phase", path.phase))
+    basis = plane_basis(path.normal)
+    object.__setattr__(path, "normal", tuple(float(x) for x in basis[2]))
+    object.__setattr__(path, "basis", basis)
+
+
+class _Endless:
+    """A periodic path: no duration of its own (``default_duration`` takes one period)."""
+
+    duration = None
+
+
 @dataclass(frozen=True)
-class Ellipse:
+class Ellipse(_Endless):
     """c + a cos φ e1 + b sin φ e2, φ = 2π t / period + phase (semi-axes a along e1, b along e2)."""
 
     center: tuple
@@ -104,18 +120,9 @@ class Ellipse:
     basis: tuple = field(init=False, repr=False, compare=False, default=None)  # (e1, e2, n), derived
 
     def __post_init__(self):
-        object.__setattr__(self, "center", _tup3("center", self.center))
         object.__setattr__(self, "a", _positive("a", self.a))
         object.__setattr__(self, "b", _positive("b", self.b))
-        object.__setattr__(self, "period", _positive("period", self.period))
-        object.__setattr__(self, "phase", _number("phase", self.phase))
-        basis = plane_basis(self.normal)
-        object.__setattr__(self, "normal", tuple(float(x) for x in basis[2]))
-        object.__setattr__(self, "basis", basis)
-
-    @property
-    def duration(self):
-        return None
+        _periodic_in_plane(self)
 
     def evaluate(self, t):
         tt, scalar = times(t)
@@ -125,7 +132,7 @@ class Ellipse:
 
 
 @dataclass(frozen=True)
-class Circle:
+class Circle(_Endless):
     """c + ρ (cos φ e1 + sin φ e2), φ = 2π t / period + phase."""
 
     center: tuple
@@ -136,17 +143,8 @@ class Circle:
     basis: tuple = field(init=False, repr=False, compare=False, default=None)  # (e1, e2, n), derived
 
     def __post_init__(self):
-        object.__setattr__(self, "center", _tup3("center", self.center))
         object.__setattr__(self, "radius", _positive("radius", self.radius))
-        object.__setattr__(self, "period", _positive("period", self.period))
-        object.__setattr__(self, "phase", _number("phase", self.phase))
-        basis = plane_basis(self.normal)
-        object.__setattr__(self, "normal", tuple(float(x) for x in basis[2]))
-        object.__setattr__(self, "basis", basis)
-
-    @property
-    def duration(self):
-        return None
+        _periodic_in_plane(self)
 
     def evaluate(self, t):
         tt, scalar = times(t)
@@ -157,7 +155,7 @@ class Circle:
 
 
 @dataclass(frozen=True)
-class Helix:
+class Helix(_Endless):
     """A circle that advances ``pitch_m`` along the normal per turn (per ``period``).
 
     Unbounded (``duration`` None): choose the sampled duration so that it
@@ -173,18 +171,9 @@ class Helix:
     basis: tuple = field(init=False, repr=False, compare=False, default=None)  # (e1, e2, n), derived
 
     def __post_init__(self):
-        object.__setattr__(self, "center", _tup3("center", self.center))
         object.__setattr__(self, "radius", _positive("radius", self.radius))
-        object.__setattr__(self, "period", _positive("period", self.period))
         object.__setattr__(self, "pitch_m", _number("pitch_m", self.pitch_m))
-        object.__setattr__(self, "phase", _number("phase", self.phase))
-        basis = plane_basis(self.normal)
-        object.__setattr__(self, "normal", tuple(float(x) for x in basis[2]))
-        object.__setattr__(self, "basis", basis)
-
-    @property
-    def duration(self):
-        return None
+        _periodic_in_plane(self)
 
     def evaluate(self, t):
         tt, scalar = times(t)
@@ -198,7 +187,7 @@ class Helix:
 
 
 @dataclass(frozen=True)
-class Harmonic:
+class Harmonic(_Endless):
     """A sum of sinusoids per axis: P_k(t) = offset_k + Σ (c cos ωt + s sin ωt) over the k-axis terms.
 
     ``terms`` is a tuple of (axis 0|1|2, ω in rad/s, c, s).  Covers the
@@ -225,10 +214,6 @@ class Harmonic:
         object.__setattr__(self, "terms", tuple(clean))
         if self.period is not None:
             object.__setattr__(self, "period", _positive("period", self.period))
-
-    @property
-    def duration(self):
-        return None
 
     def time_scaled(self, factor: float) -> "Harmonic":
         """The same path run ``factor`` times faster: P(t) -> P(factor·t) (ω -> factor·ω)."""
