@@ -26,6 +26,9 @@ import numpy as np
 from .errors import ProtocolError
 
 PROTOCOL_VERSION = 2
+# The MAX_* bounds below are compiled into hardware/stepping_kernels.py (numba
+# freezes them): the word njit here puts this file in that cache's stamp, so an
+# edit of a bound recompiles the kernels (see delta_core/jit.py).
 #: fixed-point fraction bits of ``interval`` and ``add`` (units of 2^-12 clock ticks)
 FRAC_BITS = 12
 #: most steps in one segment; = 2**FRAC_BITS so that the host can always place

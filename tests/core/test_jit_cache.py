@@ -77,3 +77,37 @@ def test_the_stamp_covers_exactly_the_compiled_modules():
     assert "delta_core/robot.py" not in files
     assert group_stamp(ROOT / "delta_core" / "sim" / "batch_kernel.py") == group_stamp(
         ROOT / "delta_core" / "dynamics" / "compiled.py")
+
+
+def _constants_imported(src: Path, root: Path):
+    """(module file, NAME) for every UPPER_CASE name a module imports relatively from its own package."""
+    import ast
+    tree = ast.parse(src.read_text())
+    for node in ast.walk(tree):
+        if not (isinstance(node, ast.ImportFrom) and node.level):
+            continue
+        base = src.parent
+        for _ in range(node.level - 1):
+            base = base.parent
+        target = base.joinpath(*(node.module or "").split("."))
+        target = target / "__init__.py" if target.is_dir() else target.with_suffix(".py")
+        for alias in node.names:
+            if alias.name.isupper() and target.exists():
+                yield target, alias.name
+
+
+@pytest.mark.parametrize("package", ["delta_core", "hardware"])
+def test_constants_read_by_compiled_code_live_in_the_compiled_group(package):
+    """numba freezes imported numbers at compile time: their module's edits must invalidate the cache."""
+    import importlib
+    root = ROOT / package
+
+    def number(mod: Path, name: str) -> bool:
+        dotted = ".".join(mod.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+        return isinstance(getattr(importlib.import_module(dotted), name), (int, float))
+
+    group = set(compiled_sources(root))
+    outside = [f"{src.relative_to(ROOT)} imports {name} from {mod.relative_to(ROOT)}"
+               for src in group for mod, name in _constants_imported(src, root)
+               if mod not in group and number(mod, name)]
+    assert not outside, "constants of compiled code outside the stamped group: " + "; ".join(outside)
