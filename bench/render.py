@@ -47,6 +47,10 @@ HEADLINES = (
     ("N = 64 robots in lock-step, robot-s per CPU-s", "sim", "N = 64"),
     ("… the study's configuration", "study", "N = 64"),
     ("firmware: aggregate step rate, 3 axes at once", "firmware", "max aggregate step rate"),
+    ("firmware: fast 3RUS circle, CPU share of the step interrupts", "firmware", "fast 3RUS circle at full speed: CPU"),
+    ("firmware: fast 3RUS circle, link use", "firmware", "fast 3RUS circle at full speed: link"),
+    ("firmware: flash", "firmware", "flash use"),
+    ("firmware: RAM", "firmware", "RAM use"),
 )
 
 
@@ -97,8 +101,8 @@ def _baseline(texts: list) -> str:
 
 
 def summary_row(data: dict, label: str, section: str, prefix: str) -> str:
-    figs = [f for f in data["sections"].get(section, {}).get("figures", [])
-            if f["name"].startswith(prefix) and f["aim"]]
+    figs = [f for f in data["sections"].get(section, {}).get("figures", []) if f["name"].startswith(prefix)]
+    figs = [f for f in figs if f["aim"]] or figs            # a figure without an aim only if no other matches
     if not figs:
         return f"| {label} | not measured in this run | | | |"
     vals = [f["value"] for f in figs]
