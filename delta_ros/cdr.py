@@ -108,7 +108,8 @@ class JointStateWriter:
         i = 1
         for vals in (position, velocity, effort):
             if len(vals):
-                args.extend(vals)
+                # a numpy array as floats in one C call (struct would unpack it element by element)
+                args.extend(vals.tolist() if isinstance(vals, np.ndarray) else vals)
             if i < len(c):
                 args.append(c[i])
                 i += 1
@@ -127,7 +128,7 @@ class Float64ArrayWriter:
         self._c = lay.consts[0]
 
     def bytes(self, data) -> bytes:
-        return ENCAPSULATION + self._s.pack(self._c, *data)
+        return ENCAPSULATION + self._s.pack(self._c, *(data.tolist() if isinstance(data, np.ndarray) else data))
 
 
 class PoseStampedWriter:
