@@ -225,6 +225,7 @@ class SimulatorNode(Node):
         self.timing = LoopAccounting()  # wall mode: latency and missed cycles, command by command
         self.tick_lateness_s = []      # wall mode: how late each tick fired
         self._pub_wall = None
+        self._pose_pending = None      # wall clock: the pose of the state out last (see _publish)
         self._got_command = False
         self.braked = True             # no integration until a controller's first command
         self._last_command_wall = None
@@ -262,7 +263,13 @@ class SimulatorNode(Node):
     def latencies_s(self) -> list:
         return self.timing.latencies_s
 
+    def _flush_pose(self) -> None:
+        if self._pose_pending is not None:
+            pose, self._pose_pending = self._pose_pending, None
+            self.pose_pub.publish(pose)
+
     def stop(self) -> None:
+        self._flush_pose()
         self.timing.settle()
         for t in (self._timer, self._resend_timer):
             if t is not None:
@@ -337,6 +344,7 @@ class SimulatorNode(Node):
             self._tau_values = tuple(tau.tolist())
             self.timing.command_received(self._tau_values, time.perf_counter())
             self._got_command = True
+            self._flush_pose()
             return
         if self.done:
             return                      # the answer to the final state: nothing to step
@@ -474,9 +482,16 @@ class SimulatorNode(Node):
         self._pub_wall = time.perf_counter()
         if cfg.clock == "wall":
             self.timing.state_published(self.t_ns, self._pub_wall)
+        self._flush_pose()              # the last state's pose, if its command never came
         self.state_pub.publish(js)
-        # the pose only feeds observers: after the state, off the controller's critical path
-        self.pose_pub.publish(self._pose.bytes(sec, nsec, s[9], s[10], s[11]))
+        # the pose only feeds observers: off the controller's critical path, after the state on
+        # the sim clock and, on the wall clock, once the command answering the state is in (the
+        # executor would dispatch the observer's pose before the command)
+        pose = self._pose.bytes(sec, nsec, s[9], s[10], s[11])
+        if cfg.clock == "wall" and not self.done:
+            self._pose_pending = pose
+        else:
+            self.pose_pub.publish(pose)
         if cfg.marker_period_s and self._pub_wall - self._last_marker >= cfg.marker_period_s:
             self._last_marker = self._pub_wall
             self.marker_pub.publish(self.markers(q, s[9:12].copy(), time_msg(t)))
