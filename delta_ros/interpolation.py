@@ -67,7 +67,9 @@ class PiecewiseSpline:
         else:
             self._c = np.zeros((0, 6, n))
         self._zero = np.zeros(n)
-        self._knots = self._coef = None   # the knots and coefficients as lists (made on first use)
+        # the knots and coefficients as Python lists, made here (where a trajectory is received,
+        # not in the first control cycle that follows it: ~5 ms for 3000 segments)
+        self._knots, self._coef = self.t_ns.tolist(), self._c.tolist()
 
     @property
     def end_ns(self) -> int:
@@ -83,9 +85,8 @@ class PiecewiseSpline:
             return self.x[-1].copy(), self._zero.copy(), self._zero.copy()
         if t_ns < t[0]:       # before the first knot and no start state: hold it
             return self.x[0].copy(), self._zero.copy(), self._zero.copy()
-        if self._knots is None:         # Python lists: a controller evaluates once per cycle, and
-            self._knots = t.tolist()    # numpy's per-call cost on (n,) arrays is most of an evaluation
-            self._coef = self._c.tolist()
+        # on Python floats: a controller evaluates once per cycle, and numpy's per-call cost on
+        # (n,) arrays was most of an evaluation
         i = bisect_right(self._knots, int(t_ns)) - 1
         # τ from integer nanoseconds: exactly 0 at a knot, where the
         # polynomial returns the knot's own values (c0, c1, 2·c2) exactly.

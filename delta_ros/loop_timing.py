@@ -19,14 +19,27 @@ to answer it.  No ROS imports: plain bookkeeping.
 """
 from __future__ import annotations
 
+from collections import deque
+
 
 class LoopAccounting:
+    """The bookkeeping above, with work per call bounded by what it is given.
+
+    A wall-clock loop calls ``settle(now)`` often (every few ticks): steps are scored in the
+    order they happened and old entries are dropped from the left of their queues, so no call
+    walks the whole history (a 1 Hz settle over every pending entry cost the 1 kHz loop
+    milliseconds, i.e. missed cycles, once a second).
+    """
+
     def __init__(self, settle_s: float = 0.2):
         self.settle_s = settle_s
         self._pub = {}           # state stamp -> wall time published
         self._recv = {}          # command values -> wall times received (a held robot repeats them)
         self._ident = {}         # command values -> stamps of the states they answer
-        self._steps = []         # (state stamp, applied values or None, wall time of the step)
+        self._steps = deque()    # (state stamp, applied values or None, wall time of the step)
+        self._pub_order = deque()    # (stamp, wall): what to forget first
+        self._recv_order = deque()   # (values, wall)
+        self._ident_order = deque()  # (values, stamp)
         self.cycles = 0
         self.missed = 0
         self.latencies_s = []
@@ -36,15 +49,19 @@ class LoopAccounting:
         self._paired = set()     # stamps whose latency is recorded
 
     def state_published(self, stamp_ns: int, wall: float) -> None:
-        self._pub.setdefault(stamp_ns, wall)
+        if stamp_ns not in self._pub:
+            self._pub[stamp_ns] = wall
+            self._pub_order.append((stamp_ns, wall))
 
     def command_received(self, values: tuple, wall: float) -> None:
         self._recv.setdefault(values, []).append(wall)
+        self._recv_order.append((values, wall))
         for s in self._ident.get(values, ()):
             self._pair(values, s)
 
     def command_identified(self, values: tuple, stamp_ns: int) -> None:
         self._ident.setdefault(values, set()).add(stamp_ns)
+        self._ident_order.append((values, stamp_ns))
         self._pair(values, stamp_ns)
 
     def _pair(self, values, stamp) -> None:
@@ -66,11 +83,9 @@ class LoopAccounting:
         A step is on time when the torque applied over it equals the controller's answer to
         the state it starts from (a held robot answers many states with the same torque).
         """
-        keep = []
-        for stamp, values, wall in self._steps:
-            if now is not None and now - wall < self.settle_s:
-                keep.append((stamp, values, wall))
-                continue
+        steps = self._steps
+        while steps and (now is None or now - steps[0][2] >= self.settle_s):
+            stamp, values, _ = steps.popleft()
             self.cycles += 1
             self.step_stamps.append(stamp)
             if values is None:
@@ -82,21 +97,33 @@ class LoopAccounting:
             if not ok:
                 self.missed += 1
                 self.missed_stamps.append(stamp)
-        self._steps = keep
-        if now is not None and len(self._pub) > 20000:
-            self._prune(now)
+        if now is not None:
+            self._forget(now - 10 * self.settle_s)
 
-    def _prune(self, now: float) -> None:
-        old = now - 10 * self.settle_s
-        self._pub = {s: w for s, w in self._pub.items() if w >= old}
-        recv = {}
-        for v, ws in self._recv.items():
-            ws = [w for w in ws if w >= old]
+    def _forget(self, old: float) -> None:
+        """Drop what was published or received before ``old`` (long scored by then)."""
+        pubs = self._pub_order
+        while pubs and pubs[0][1] < old:
+            stamp, _ = pubs.popleft()
+            self._pub.pop(stamp, None)
+            self._paired.discard(stamp)
+        recv = self._recv_order
+        while recv and recv[0][1] < old:
+            values, _ = recv.popleft()
+            ws = self._recv.get(values)
             if ws:
-                recv[v] = ws
-        self._recv = recv
-        self._ident = {v: {s for s in ss if s in self._pub} for v, ss in self._ident.items() if v in recv}
-        self._paired = {s for s in self._paired if s in self._pub}
+                ws.pop(0)            # received in order: the oldest is first
+                if not ws:
+                    del self._recv[values]
+        first = pubs[0][0] if pubs else None
+        idents = self._ident_order
+        while idents and (first is None or idents[0][1] < first):
+            values, stamp = idents.popleft()
+            ss = self._ident.get(values)
+            if ss is not None:
+                ss.discard(stamp)
+                if not ss:
+                    del self._ident[values]
 
     def window(self, start_ns: int, end_ns: int) -> tuple:
         """(cycles, missed, latencies) of the cycles that start in [start_ns, end_ns)."""

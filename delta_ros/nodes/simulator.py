@@ -442,6 +442,8 @@ class SimulatorNode(Node):
             if self.cfg.duration_ns and self.k * self.cfg.period_ns >= self.cfg.duration_ns:
                 break
         self._publish()
+        if self.k % 16 == 0:            # a little at a time, not one long pause per diagnostics round
+            self.timing.settle(now)
 
     def _brake_if_silent(self, now: float) -> None:
         """Wall clock: brakes on when the commands stopped (the last one held no longer)."""
@@ -532,6 +534,7 @@ class SimulatorNode(Node):
         if self.running:
             self.timing.settle(time.perf_counter())
         lat = np.asarray(self.latencies_s[-5000:])
+        p50, p99 = np.percentile(lat, (50, 99)) * 1e3 if lat.size else (None, None)
         self.diag_pub.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
             self.get_fully_qualified_name(), level, self.last_error or
             ("done" if self.done else ("stopped" if not self.running else
@@ -540,8 +543,8 @@ class SimulatorNode(Node):
             clock=self.cfg.clock, braked=self.braked, sim_time_s=f"{self.sim_time_s:.6f}", cycles=self.cycles,
             overrun_steps=self.overrun_steps,
             missed_cycles=self.missed, refused=self.refusals.total,
-            latency_p50_ms=f"{np.percentile(lat, 50) * 1e3:.3f}" if lat.size else "",
-            latency_p99_ms=f"{np.percentile(lat, 99) * 1e3:.3f}" if lat.size else "")))
+            latency_p50_ms=f"{p50:.3f}" if lat.size else "",
+            latency_p99_ms=f"{p99:.3f}" if lat.size else "")))
 
 
 def main(args=None) -> int:
