@@ -82,7 +82,7 @@ static struct {
     avr_irq_t *estop_irq;
     uint64_t clock_start;
     /* interrupt profile */
-    uint64_t vec_cycles[NVEC], vec_count[NVEC], vec_start[NVEC];
+    uint64_t vec_cycles[NVEC], vec_count[NVEC], vec_start[NVEC], vec_max[NVEC], vec_max_at[NVEC];
     double duration;
     pid_t ppid;
 } H;
@@ -318,8 +318,13 @@ static void vec_running(struct avr_irq_t *irq, uint32_t value, void *param)
     if (value)
         H.vec_start[v] = H.avr->cycle;
     else if (H.vec_start[v]) {
-        H.vec_cycles[v] += H.avr->cycle - H.vec_start[v];
+        uint64_t n = H.avr->cycle - H.vec_start[v];
+        H.vec_cycles[v] += n;
         H.vec_count[v]++;
+        if (n > H.vec_max[v]) {
+            H.vec_max[v] = n;
+            H.vec_max_at[v] = H.avr->cycle;
+        }
         H.vec_start[v] = 0;
     }
 }
@@ -387,8 +392,9 @@ static void write_stats(const char *path)
     int first = 1;
     for (int v = 0; v < NVEC; v++)
         if (H.vec_count[v]) {
-            fprintf(f, "%s\"%d\": {\"count\": %" PRIu64 ", \"cycles\": %" PRIu64 "}", first ? "" : ", ", v,
-                    H.vec_count[v], H.vec_cycles[v]);
+            fprintf(f, "%s\"%d\": {\"count\": %" PRIu64 ", \"cycles\": %" PRIu64 ", \"max\": %" PRIu64
+                       ", \"max_at\": %" PRIu64 "}", first ? "" : ", ", v, H.vec_count[v], H.vec_cycles[v],
+                    H.vec_max[v], H.vec_max_at[v]);
             first = 0;
         }
     fprintf(f, "}}\n");

@@ -286,12 +286,13 @@ void __vector_step_fast_##K(void)                                               
     "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t"                                 \
     "lds r24, %[iv]+2\n\t" "adc r26, r24\n\t" "lds r24, %[iv]+3\n\t" "adc r27, r24\n\t" \
     "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"                                 \
-    /* iv += add */                                                             \
+    /* iv += add (not at a constant rate: GPIOR0 bit 3 + axis) */               \
+    "sbic " XS(0x1E) ", %[cbit]\n\t" "rjmp 33f\n\t"                             \
     "lds r24, %[iv]\n\t" "lds r25, %[add]\n\t" "add r24, r25\n\t" "sts %[iv], r24\n\t" \
     "lds r24, %[iv]+1\n\t" "lds r25, %[add]+1\n\t" "adc r24, r25\n\t" "sts %[iv]+1, r24\n\t" \
     "lds r24, %[iv]+2\n\t" "lds r25, %[add]+2\n\t" "adc r24, r25\n\t" "sts %[iv]+2, r24\n\t" \
     "lds r24, %[iv]+3\n\t" "lds r25, %[add]+3\n\t" "adc r24, r25\n\t" "sts %[iv]+3, r24\n\t" \
-    "clt\n\t"                       /* T: the DIR pin changes before this step */ \
+    "33: clt\n\t"                   /* T: the DIR pin changes before this step */ \
     /* wait for the falling edge */                                             \
     "20: sbiw r26, 1\n\t"                                                       \
     "21: sbic %[tifr], 1\n\t" "rjmp 23f\n\t"                                    \
@@ -356,6 +357,10 @@ void __vector_step_fast_##K(void)                                               
     "ldd r24, Y+" XS(SEG_O_IV) "+2\n\t" "add r26, r24\n\t"                               \
     "ldd r24, Y+" XS(SEG_O_IV) "+3\n\t" "adc r27, r24\n\t"                               \
     "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"                                 \
+    "cbi " XS(0x1E) ", %[cbit]\n\t"  /* constant rate?  (add == 0: set below) */ \
+    "ldd r24, Y+" XS(SEG_O_ADD) "\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "+1\n\t" "or r24, r25\n\t" \
+    "ldd r25, Y+" XS(SEG_O_ADD) "+2\n\t" "or r24, r25\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "+3\n\t" \
+    "or r24, r25\n\t" "brne 34f\n\t" "sbi " XS(0x1E) ", %[cbit]\n\t" "34:\n\t"   \
     "ldd r24, Y+" XS(SEG_O_IV) "\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "\n\t" "sts %[add], r25\n\t"    \
     "add r24, r25\n\t" "sts %[iv], r24\n\t"                                     \
     "ldd r24, Y+" XS(SEG_O_IV) "+1\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "+1\n\t" "sts %[add]+1, r25\n\t" \
@@ -378,7 +383,7 @@ void __vector_step_fast_##K(void)                                               
        [iv] "i"(&stepper_rt[K].iv), [add] "i"(&stepper_rt[K].add),              \
        [q0] "i"(&stepper_rt[K].q[0]),                                           \
        [ocr] "i"(&OCR##N##A), [tcnt] "i"(&TCNT##N), [tifr] "I"(TIFR_IO),        \
-       [bit] "I"(K), [tifr_a] "I"(TIFR_A), [tifr_b] "I"(TIFR_B),                \
+       [bit] "I"(K), [cbit] "I"(K + 3), [tifr_a] "I"(TIFR_A), [tifr_b] "I"(TIFR_B), \
        [bit_a] "I"(AX), [bit_b] "I"(BX));                                       \
 }
 
@@ -454,10 +459,14 @@ static uint32_t load_exact(struct axis_rt *a, const struct seg *s, uint32_t anch
     return (uint32_t)(T >> 16);
 }
 
+/* the fast-path bit of axis k, and its constant-rate bit (k + 3: the
+ * segment's add is 0, the fast path skips iv += add) */
 static void set_fast(uint8_t k, uint8_t on)
 {
-    if (on)
-        GPIOR0 |= _BV(k);
+    if (on && stepper_rt[k].add == 0)
+        GPIOR0 |= _BV(k) | _BV(k + 3);
+    else if (on)
+        GPIOR0 = (GPIOR0 & ~_BV(k + 3)) | _BV(k);
     else
         GPIOR0 &= ~_BV(k);
 }
