@@ -262,8 +262,12 @@ _Static_assert(offsetof(struct seg, iv) == SEG_O_IV && offsetof(struct seg, add)
                sizeof(struct seg) == SEG_SIZE, "struct seg layout (stepper_rt.h) and the assembly disagree");
 _Static_assert(SEG_SLOW == 8 && _SFR_IO_ADDR(PORTA) == 0x02 && _SFR_IO_ADDR(GPIOR0) == 0x1E,
                "constants of the step handler's assembly");
-#define EIFR_IO 0x1C
-_Static_assert(_SFR_IO_ADDR(EIFR) == EIFR_IO && INTF4 == 4, "EIFR for the step handler's assembly");
+/* the estop input's pin (asserted low): another axis's step is not run
+ * inline while it is asserted, so INT4 comes first.  (The pin, not INTF4:
+ * simavr 1.6 keeps a 1 written to EIFR, so the flag would read as set for
+ * ever and no step would be run inline in the simulation.) */
+#define PINE_IO 0x0C
+_Static_assert(_SFR_IO_ADDR(PINE) == PINE_IO && PE4 == 4, "PINE for the step handler's assembly");
 #define STEP_FAST(K, N, TIFR_IO, AX, TIFR_A, BX, TIFR_B)                                             \
 void __vector_step_fast_##K(void) __attribute__((naked, used, externally_visible)); \
 void __vector_step_fast_##K(void)                                               \
@@ -311,7 +315,7 @@ void __vector_step_fast_##K(void)                                               
     "29: sts %[ocr]+1, r27\n\t" "sts %[ocr], r26\n\t"                           \
     /* another axis's edge pending and its next step ordinary?  run it now, */ \
     /* without leaving (saves the exit and entry; the UART waits) */            \
-    "24: sbic " XS(EIFR_IO) ", " XS(INTF4) "\n\t" "rjmp 27f\n\t" /* estop first */ \
+    "24: sbis " XS(PINE_IO) ", 4\n\t" "rjmp 27f\n\t"   /* estop input first */ \
     "sbic %[tifr_a], 1\n\t" "rjmp 40f\n\t"                                      \
     "26: sbic %[tifr_b], 1\n\t" "rjmp 41f\n\t"                                  \
     "27: pop r27\n\t" "pop r26\n\t"                                             \
