@@ -260,7 +260,7 @@ ISR(VEC, ISR_NAKED)                                                             
 _Static_assert(offsetof(struct seg, iv) == SEG_O_IV && offsetof(struct seg, add) == SEG_O_ADD &&
                offsetof(struct seg, flags) == SEG_O_FL && offsetof(struct seg, count) == SEG_O_CNT &&
                sizeof(struct seg) == SEG_SIZE, "struct seg layout (stepper_rt.h) and the assembly disagree");
-_Static_assert(SEG_SLOW == 8 && _SFR_IO_ADDR(PORTA) == 0x02 && _SFR_IO_ADDR(GPIOR0) == 0x1E,
+_Static_assert(SEG_SLOW == 8 && SEG_CONST == 32 && _SFR_IO_ADDR(PORTA) == 0x02 && _SFR_IO_ADDR(GPIOR0) == 0x1E,
                "constants of the step handler's assembly");
 /* the estop input's pin (asserted low): another axis's step is not run
  * inline while it is asserted, so INT4 comes first.  (The pin, not INTF4:
@@ -346,6 +346,8 @@ void __vector_step_fast_##K(void)                                               
     "push r26\n\t" "push r27\n\t" "push r28\n\t" "push r29\n\t"                 \
     "lds r28, %[qp]\n\t" "lds r29, %[qp]+1\n\t"                                 \
     "ldd r25, Y+" XS(SEG_O_FL) "\n\t" "sbrc r25, " XS(3) "\n\t" "rjmp 14f\n\t"           \
+    /* its constant-rate bit (SEG_CONST; the general handler sets it too) */    \
+    "cbi " XS(0x1E) ", %[cbit]\n\t" "sbrc r25, " XS(5) "\n\t" "sbi " XS(0x1E) ", %[cbit]\n\t" \
     "andi r25, " XS(SEG_DIRPIN) "\n\t" "lds r24, %[dirpin]\n\t" "clt\n\t"               \
     "cp r25, r24\n\t" "breq 12f\n\t"                                            \
     "set\n\t" "sts %[dirpin], r25\n\t" "rjmp 12f\n\t"   /* T: DIR changes */    \
@@ -361,10 +363,6 @@ void __vector_step_fast_##K(void)                                               
     "ldd r24, Y+" XS(SEG_O_IV) "+2\n\t" "add r26, r24\n\t"                               \
     "ldd r24, Y+" XS(SEG_O_IV) "+3\n\t" "adc r27, r24\n\t"                               \
     "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"                                 \
-    "cbi " XS(0x1E) ", %[cbit]\n\t"  /* constant rate?  (add == 0: set below) */ \
-    "ldd r24, Y+" XS(SEG_O_ADD) "\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "+1\n\t" "or r24, r25\n\t" \
-    "ldd r25, Y+" XS(SEG_O_ADD) "+2\n\t" "or r24, r25\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "+3\n\t" \
-    "or r24, r25\n\t" "brne 34f\n\t" "sbi " XS(0x1E) ", %[cbit]\n\t" "34:\n\t"   \
     "ldd r24, Y+" XS(SEG_O_IV) "\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "\n\t" "sts %[add], r25\n\t"    \
     "add r24, r25\n\t" "sts %[iv], r24\n\t"                                     \
     "ldd r24, Y+" XS(SEG_O_IV) "+1\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "+1\n\t" "sts %[add]+1, r25\n\t" \

@@ -264,6 +264,8 @@ static void make_seg(struct seg *s, uint64_t interval, int64_t add)
     s->addh = (int8_t)(A >> 32);
     if (hi >= ((int64_t)FAST_MAX << 12))
         s->flags |= SEG_SLOW;
+    if (add == 0)
+        s->flags |= SEG_CONST;
 }
 
 /* queue s on axis k (the caller checked there is room) */

@@ -31,6 +31,7 @@
 #define SEG_DIRPIN 4                 /* DIR pin level of the segment */
 #define SEG_SLOW 8
 #define SEG_RAMP 16                  /* a stop ramp (or a segment cut by a stop): not counted in done */
+#define SEG_CONST 32                 /* add = 0: a constant rate (the fast path skips iv += add) */
 
 enum { RT_IDLE = 0, RT_STEP = 1, RT_WAIT = 2 };
 #define EV_EMPTY 1                   /* the axis stopped: no segment after the last step */
