@@ -42,9 +42,10 @@
 
 /* Step rates the board sustains (identity), measured in simavr with
  * hardware/firmware/sim/measure.py: three axes stepping on the same ticks
- * ran exactly up to 26 600-29 600 steps/s each (79 900-88 900 in total; the
- * spread comes from where the UART interrupts fall), stated here with a
- * margin below the lower figure; see docs/firmware.md, "Measured figures". */
+ * ran exactly up to 28 100 steps/s each (84 300 in total; 26 600-29 600
+ * before the step interrupts ran coinciding axes from one interrupt in the
+ * simulation), stated here with a margin; see docs/firmware.md,
+ * "Measured figures". */
 #ifndef MAX_RATE_AXIS
 #define MAX_RATE_AXIS 25000UL
 #endif
