@@ -5,7 +5,8 @@ joints in the robot's order) and publishes ``joint_states``
 (sensor_msgs/JointState: the active joints with position, velocity and the
 applied effort, then the passive rod angles psi/theta1..3 and gamma1..3 with
 position and velocity), ``platform_pose`` (geometry_msgs/PoseStamped of the
-platform centre in ``base``) and ``robot_markers``
+platform centre in ``base``; on the wall clock sent once the state's command
+is in, or at the next tick) and ``robot_markers``
 (visualization_msgs/MarkerArray of base, arms/sliders, rods and platform).
 
 Clock modes (parameter ``clock``):
