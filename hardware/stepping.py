@@ -253,10 +253,21 @@ def _crossings(pc: _Pieces):
     step = f / np.where(fp != 0, fp, np.inf)
     s = s - step
     good = (np.abs(step) <= 1e-7) & (s >= lo) & (s <= hi) & (fp != 0)
-    if not good.all():                                    # near reversals: bracketed Newton
+    if not good.all():
+        # a second Newton step from inside the bracket settles all but a few (~6 % of the steps miss
+        # 1e-7 after one, ~0.02 % after two); only those take the bracketed iteration
         bad = np.flatnonzero(~good)
-        s[bad] = _newton(cr[:, bad], np.clip(s[bad], lo[bad], hi[bad]), lo[bad].copy(),
-                         hi[bad].copy(), sgn[bad])
+        lb, hb = lo[bad], hi[bad]
+        s1 = np.clip(s[bad], lb, hb)
+        f, fp = _horner2(cr[:, bad], s1)
+        step = f / np.where(fp != 0, fp, np.inf)
+        s2 = s1 - step
+        ok2 = (np.abs(step) <= 1e-7) & (s2 >= lb) & (s2 <= hb) & (fp != 0)
+        s[bad[ok2]] = s2[ok2]
+        bad = bad[~ok2]
+        if bad.size:                                      # near reversals: bracketed Newton
+            s[bad] = _newton(cr[:, bad], np.clip(s[bad], lo[bad], hi[bad]), lo[bad].copy(),
+                             hi[bad].copy(), sgn[bad])
     times = t_knots[piece[rep]] + s * h[piece[rep]]
     if times.size > 1 and np.diff(times).min() < 0:   # would be a solver bug: never send it
         raise ArithmeticError("step times out of order: crossing solver failed")

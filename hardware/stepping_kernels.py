@@ -6,8 +6,8 @@ reassociation or fused multiply-add), one step or one candidate segment at a
 time instead of one array at a time, and stop verifying a candidate at its
 first misplaced step.  Results equal the reference's exactly (step times,
 segments and ticks bit for bit: tests/hardware/test_hw_planner_compiled.py).
-The steps whose single Newton step does not settle take the reference's
-bracketed iteration with its own round schedule (`newton`); a segment that
+The steps whose first Newton step does not settle take a second one, and the
+few left the reference's bracketed iteration with its own round schedule (`newton`); a segment that
 cannot keep the pulse spacing is handed back to the numpy route, which
 raises the refusal.  All kernels release the GIL (the planner runs the axes
 on two threads).
@@ -128,39 +128,67 @@ def crossings(cx, piece, na, sgn, n, xa, safe, m0, m1, sa, sb, span_s, t0, h, ti
     """Half-integer crossings of the monotone pieces: Hermite guess of s(x) + one Newton step.
 
     Piece i (coefficients cx[piece[i]] in s, value xa[i] at sa[i]) carries n[i] steps
-    in direction sgn[i].  Writes ``times``/``dirs``.  Steps whose Newton step did not
-    settle go through `newton`, the reference's bracketed iteration.  Returns their
-    number, or -1 when the times go backwards (a solver bug: never sent).
+    in direction sgn[i].  Writes ``times``/``dirs``.  Steps whose first Newton step did
+    not settle take a second one (`_second_step`); the few left go through `newton`, the
+    reference's bracketed iteration.  Returns their number, or -1 when the times go backwards
+    (a solver bug: never sent).
     """
     K = times.size
+    left = np.zeros(piece.size, np.int64)           # per piece: steps unsettled after two Newton steps
+    nbad = 0
     k = 0
+    order_ok = True
+    prev_left = 0                                   # left of the piece that holds step k - 1
     for i in range(piece.size):
         p = piece[i]
+        tv, dv = times[k:k + n[i]], dirs[k:k + n[i]]
         _guess_and_step(cx[p, 0], cx[p, 1], cx[p, 2], cx[p, 3], cx[p, 4], cx[p, 5], na[i], sgn[i], xa[i],
-                        safe[i], m0[i], m1[i], sa[i], sb[i], span_s[i], t0[i], h[i], times[k:k + n[i]],
-                        dirs[k:k + n[i]])
+                        safe[i], m0[i], m1[i], sa[i], sb[i], span_s[i], t0[i], h[i], tv, dv)
+        for kk in range(n[i]):                      # while the piece is in cache: the unsettled (dirs 0, times: s)
+            if dv[kk] == 0:
+                s2 = _second_step(cx, p, na[i] + sgn[i] * (kk + 0.5), tv[kk], sa[i], sb[i])
+                if s2 == s2:
+                    tv[kk] = t0[i] + s2 * h[i]
+                    dv[kk] = sgn[i]
+                else:
+                    left[i] += 1
+        if n[i] and left[i] == 0:                   # the order check too (pieces with steps left: below)
+            order_ok &= _ordered(times, k + 1 if (k == 0 or prev_left) else k, k + n[i])
+        if n[i]:
+            prev_left = left[i]
+        nbad += left[i]
         k += n[i]
-    nbad = 0
-    for k in range(K):
-        nbad += dirs[k] == 0
     bad, bad_s = np.empty((2, nbad), np.int64), np.empty(nbad)
     nbad = 0
     k = 0
-    for i in range(piece.size):                     # the unsettled steps: dirs 0, times holding s
-        for kk in range(k, k + n[i]):
-            if dirs[kk] == 0:
-                bad[0, nbad] = kk
-                bad[1, nbad] = i
-                bad_s[nbad] = times[kk]
-                dirs[kk] = sgn[i]
-                nbad += 1
+    for i in range(piece.size):                     # the rest: dirs 0, times holding the first step's s
+        if left[i]:
+            for kk in range(k, k + n[i]):
+                if dirs[kk] == 0:
+                    bad[0, nbad] = kk
+                    bad[1, nbad] = i
+                    bad_s[nbad] = times[kk]
+                    dirs[kk] = sgn[i]
+                    nbad += 1
         k += n[i]
     if nbad:
         newton(cx, piece, na, sgn, n, sa, sb, t0, h, bad, bad_s, nbad, times)
-    for k in range(1, K):
-        if times[k] < times[k - 1]:
-            return -1
-    return nbad
+        k = 0
+        for i in range(piece.size):                 # the order around the pieces the iteration finished
+            if left[i]:
+                order_ok &= _ordered(times, max(k, 1), min(k + n[i] + 1, K))
+            k += n[i]
+    return nbad if order_ok else -1
+
+
+@njit(cache=True, nogil=True)
+def _ordered(times, a, b):
+    """times[k] >= times[k - 1] for a <= k < b (a NaN passes, as it did in the one pass this replaces)."""
+    x, y = times[a:b], times[a - 1:b - 1]          # views: no index wraparound, no early exit, so it vectorises
+    back = 0
+    for k in range(x.size):
+        back += np.int64(x[k] < y[k])
+    return back == 0
 
 
 @njit(cache=True, nogil=True)
@@ -193,6 +221,27 @@ def _guess_and_step(c0, c1, c2, c3, c4, c5, na_i, sg, xa_i, safe_i, m0_i, m1_i, 
         ok = abs(step) <= 1e-7 and s >= lo and s <= hi and dp != 0
         tv[kk] = t0_i + s * h_i if ok else s
         dv[kk] = dr if ok else np.int8(0)
+
+
+@njit(cache=True, nogil=True)
+def _second_step(c, i, level, s, lo, hi):
+    """`stepping._crossings`' second Newton step from s clipped to [lo, hi]: the new s, NaN if it does not settle."""
+    if s < lo:                                       # np.clip(s, lo, hi)
+        s = lo
+    if s > hi:
+        s = hi
+    p = c[i, 5]
+    dp = 0.0
+    for j in range(4, 0, -1):
+        dp = dp * s + p
+        p = p * s + c[i, j]
+    dp = dp * s + p
+    p = p * s + (c[i, 0] - level)
+    step = p / (dp if dp != 0 else np.inf)
+    new = s - step
+    if abs(step) <= 1e-7 and new >= lo and new <= hi and dp != 0:
+        return new
+    return np.nan
 
 
 @njit(cache=True, nogil=True)
