@@ -36,6 +36,9 @@ import numpy as np
 
 from . import stepping_kernels as _kernels
 from .protocol import FRAC_BITS, HEAD_DIR_NEG, HEAD_FINAL, MAX_ADD, MAX_COUNT, MAX_INTERVAL
+from .stepping_buffers import POOL
+
+_NO_TIMES, _NO_DIRS = np.zeros(0), np.zeros(0, np.int8)   # no pooled pair: the kernel allocates
 
 # ----------------------------------------------------------------- ideal steps
 
@@ -140,10 +143,16 @@ def _ideal_compiled(t_knots, split, steps_per_unit, q_knots):
     cx, h, d, piece, sa, sb = split
     use_xk = q_knots is not None
     xk = np.asarray(q_knots, dtype=float) * steps_per_unit if use_xk else h
+    free = POOL.take()                                  # memory of an earlier plan, no fresh pages
+    tb, db = free if free is not None else (_NO_TIMES, _NO_DIRS)
     times, dirs, *ext, code = _kernels.ideal(np.ascontiguousarray(cx), np.ascontiguousarray(d), piece, sa, sb,
-                                             np.ascontiguousarray(t_knots, dtype=float), h, xk, use_xk)
+                                             np.ascontiguousarray(t_knots, dtype=float), h, xk, use_xk, tb, db)
     if code < 0:                                        # would be a solver bug: never send it
         raise ArithmeticError("step times out of order: crossing solver failed")
+    if times.size <= tb.size:                           # in the pool's pair: numpy views of it (counted)
+        times, dirs = tb[:times.size], db[:times.size]
+    else:
+        POOL.adopt(times, dirs)
     return IdealSteps(times, dirs, *(float(v) for v in ext))
 
 
@@ -520,16 +529,16 @@ def _compress_compiled(axis, src, dirs, early_ticks, min_spacing, frac_bits, mer
     """`compress_axis` by the compiled kernel of the tick source ``src``; None where the numpy route must
     decide (a refusal).
 
-    Scratch arrays are allocated but only their first entries are touched (fresh
-    pages cost more than the arithmetic here).
+    The scratch arrays are this thread's, reused from plan to plan (``stepping_buffers``: fresh pages
+    cost more than the arithmetic here).
     """
     dr = np.ascontiguousarray(dirs, dtype=np.int8)
     K = src[0].size
     E = float(early_ticks)
-    run_end, ratio = np.empty(K, np.int64), np.empty(K)
+    run_end, ratio = POOL.scratch("run_end", K, np.int64), POOL.scratch("ratio", K)   # this thread's
     nr = _kernels.chunk_levels(src, E, run_end, ratio)
-    with np.errstate(divide="ignore"):
-        root = np.cbrt(ratio[:nr])                 # numpy's cube root: the reference's chunks on any CPU
+    with np.errstate(divide="ignore"):             # numpy's cube root: the reference's chunks on any CPU
+        root = np.cbrt(ratio[:nr], out=POOL.scratch("root", nr))
     for cap in (min(K, K // 16 + 256), K):        # room for the usual number of segments, else for K
         segs = np.empty((4, cap), np.int64)
         code, ns = _kernels.compress(src, dr, E, int(min_spacing), int(frac_bits), (run_end, root),

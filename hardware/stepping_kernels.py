@@ -74,13 +74,14 @@ def _arg_extreme(x, sign):
 
 
 @njit(cache=True, nogil=True)
-def ideal(cx, d, piece, sa, sb, t_knots, h, xk, use_xk):
+def ideal(cx, d, piece, sa, sb, t_knots, h, xk, use_xk, tbuf, dbuf):
     """`stepping.ideal_steps` after the split into monotone pieces, in compiled passes.
 
     cx (P, 6), d (P, 5): coefficients of x and dx/ds per knot interval; piece/sa/sb
-    the monotone pieces; xk the knot values (used where ``use_xk``).  Returns
-    (times, dirs, x_start, x_end, x_min, x_max, t_min, t_max, code): code -1 when the
-    times go backwards (a solver bug: never sent).
+    the monotone pieces; xk the knot values (used where ``use_xk``); tbuf, dbuf: memory
+    for the times and directions (their first entries are used; fresh arrays where they
+    are too short).  Returns (times, dirs, x_start, x_end, x_min, x_max, t_min, t_max,
+    code): code -1 when the times go backwards (a solver bug: never sent).
     """
     M = piece.size
     xa, xb, na = np.empty(M), np.empty(M), np.empty(M)
@@ -116,7 +117,9 @@ def ideal(cx, d, piece, sa, sb, t_knots, h, xk, use_xk):
         m1[i] = _clip03(_fdiv(span_x / dxb if dxb != 0 else 3.0, span_s[i])) - 1.0
     ext_t[M], ext_x[M] = t_knots[t_knots.size - 1], xb[M - 1]
     kmin, kmax = _arg_extreme(ext_x, 1.0), _arg_extreme(ext_x, -1.0)
-    times, dirs = np.empty(total), np.empty(total, np.int8)
+    if total > tbuf.size or total > dbuf.size:
+        tbuf, dbuf = np.empty(total), np.empty(total, np.int8)
+    times, dirs = tbuf[:total], dbuf[:total]
     code = 0
     if total:
         code = crossings(cx, piece, na, sgn, n, xa, safe, m0, m1, sa, sb, span_s, t0, hp, times, dirs)
