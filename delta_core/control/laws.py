@@ -55,7 +55,20 @@ def law(code, g, M, C, gv, q, dq, qd, dqd, ddqd, dt, I, W, u):
     both updated in place (the controller's state).
     """
     if code <= 1:
-        _computed_torque(code, g, M, C, gv, q, dq, qd, dqd, ddqd, dt, I, u)
+        h0 = C[0, 0] * dq[0] + C[0, 1] * dq[1] + C[0, 2] * dq[2]
+        h1 = C[1, 0] * dq[0] + C[1, 1] * dq[1] + C[1, 2] * dq[2]
+        h2 = C[2, 0] * dq[0] + C[2, 1] * dq[1] + C[2, 2] * dq[2]
+        _computed_torque(code, g, M, (h0, h1, h2), gv, q, dq, qd, dqd, ddqd, dt, I, u)
+    else:
+        law_h(code, g, M, C, C[0], gv, q, dq, qd, dqd, ddqd, dt, I, W, u)
+
+
+@njit(cache=True)
+def law_h(code, g, M, C, hv, gv, q, dq, qd, dqd, ddqd, dt, I, W, u):
+    """``law`` with C̄ q̇ given (hv, e.g. ``dynamics.compiled.terms(full=False)``'s): PD and PID need only
+    that product, not C̄ (which is then not read); SMC and RBF-SMC read C̄."""
+    if code <= 1:
+        _computed_torque(code, g, M, (hv[0], hv[1], hv[2]), gv, q, dq, qd, dqd, ddqd, dt, I, u)
     elif code == 2:
         _smc(g, M, C, gv, q, dq, qd, dqd, ddqd, u)
     else:
@@ -63,14 +76,13 @@ def law(code, g, M, C, gv, q, dq, qd, dqd, ddqd, dt, I, W, u):
 
 
 @njit(cache=True)
-def _computed_torque(code, g, M, C, gv, q, dq, qd, dqd, ddqd, dt, I, u):
-    """PD (4.18) / PID (4.26): u = M̄ a + C̄ q̇ + ḡ with a the commanded acceleration of each joint."""
+def _computed_torque(code, g, M, h, gv, q, dq, qd, dqd, ddqd, dt, I, u):
+    """PD (4.18) / PID (4.26): u = M̄ a + C̄ q̇ + ḡ with a the commanded acceleration of each joint (h = C̄ q̇)."""
     a0 = _commanded(code, g, 0, q, dq, qd, dqd, ddqd, dt, I)
     a1 = _commanded(code, g, 1, q, dq, qd, dqd, ddqd, dt, I)
     a2 = _commanded(code, g, 2, q, dq, qd, dqd, ddqd, dt, I)
     for i in range(3):
-        u[i] = (M[i, 0] * a0 + M[i, 1] * a1 + M[i, 2] * a2) + (C[i, 0] * dq[0] + C[i, 1] * dq[1]
-                                                                + C[i, 2] * dq[2]) + gv[i]
+        u[i] = (M[i, 0] * a0 + M[i, 1] * a1 + M[i, 2] * a2) + h[i] + gv[i]
 
 
 @njit(cache=True)
@@ -85,22 +97,21 @@ def _commanded(code, g, i, q, dq, qd, dqd, ddqd, dt, I):
 
 
 @njit(cache=True)
-def _feedforward(lam, M, C, gv, q, dq, qd, dqd, ddqd, u, v):
-    """u ← M̄ (q̈ᵈ − Λė) + C̄ (q̇ᵈ − Λe) + ḡ and v ← ė + Λe (4.41): the part SMC and RBF-SMC share."""
+def _feedforward(lam, M, C, gv, q, dq, qd, dqd, ddqd, u):
+    """u ← M̄ (q̈ᵈ − Λė) + C̄ (q̇ᵈ − Λe) + ḡ; returns v = ė + Λe (4.41): the part SMC and RBF-SMC share."""
     e0, e1, e2 = q[0] - qd[0], q[1] - qd[1], q[2] - qd[2]
     d0, d1, d2 = dq[0] - dqd[0], dq[1] - dqd[1], dq[2] - dqd[2]
-    v[0], v[1], v[2] = d0 + lam[0] * e0, d1 + lam[1] * e1, d2 + lam[2] * e2
     a0, a1, a2 = ddqd[0] - lam[0] * d0, ddqd[1] - lam[1] * d1, ddqd[2] - lam[2] * d2
     b0, b1, b2 = dqd[0] - lam[0] * e0, dqd[1] - lam[1] * e1, dqd[2] - lam[2] * e2
     for i in range(3):
         u[i] = (M[i, 0] * a0 + M[i, 1] * a1 + M[i, 2] * a2) + (C[i, 0] * b0 + C[i, 1] * b1 + C[i, 2] * b2) + gv[i]
+    return d0 + lam[0] * e0, d1 + lam[1] * e1, d2 + lam[2] * e2
 
 
 @njit(cache=True)
 def _smc(g, M, C, gv, q, dq, qd, dqd, ddqd, u):
     """SMC (4.45): sgn = sign, or (2/π) arctan against chattering."""
-    v = np.empty(3)
-    _feedforward(g[6:9], M, C, gv, q, dq, qd, dqd, ddqd, u, v)
+    v = _feedforward(g[6:9], M, C, gv, q, dq, qd, dqd, ddqd, u)
     for i in range(3):
         sw = (1.0 if v[i] > 0 else (-1.0 if v[i] < 0 else 0.0)) if g[9] > 0.5 else (2.0 / np.pi) * math.atan(v[i])
         u[i] = u[i] - g[i] * v[i] - g[3 + i] * sw
@@ -109,12 +120,10 @@ def _smc(g, M, C, gv, q, dq, qd, dqd, ddqd, u):
 @njit(cache=True)
 def _rbf_smc(g, M, C, gv, q, dq, qd, dqd, ddqd, dt, W, u):
     """RBF-SMC (4.58)–(4.63): the network's output and its weights' Euler step at the control rate."""
-    v = np.empty(3)
-    sig = np.empty(3)
-    _feedforward(g[3:6], M, C, gv, q, dq, qd, dqd, ddqd, u, v)
+    v = _feedforward(g[3:6], M, C, gv, q, dq, qd, dqd, ddqd, u)
     eta, gamma = g[12], g[13]
-    for j in range(3):
-        sig[j] = math.exp(-((v[j] - g[9 + j]) ** 2) / g[6 + j] ** 2)
+    sig = (math.exp(-((v[0] - g[9]) ** 2) / g[6] ** 2), math.exp(-((v[1] - g[10]) ** 2) / g[7] ** 2),
+           math.exp(-((v[2] - g[11]) ** 2) / g[8] ** 2))
     for i in range(3):
         h = W[i, 0] * sig[0] + W[i, 1] * sig[1] + W[i, 2] * sig[2]
         u[i] = u[i] - g[i] * v[i] - gamma * (2.0 / np.pi) * math.atan(v[i]) + (1.0 + eta) * h

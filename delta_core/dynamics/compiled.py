@@ -34,7 +34,7 @@ from ..kinematics.compiled import (ACTUATOR_CURVE, ELBOW_CURVE, N_PACKED, condit
 
 # the workspace of one evaluation (``workspace()``), by index
 (W_MB, W_CB, W_GB, W_RM, W_DR, W_AZ, W_X, W_PIV, W_C, W_DBB, W_DDBB, W_DCA, W_DDCA, W_UA, W_UB, W_UAA, W_UAB,
- W_UBB, W_P, W_DP, W_G, W_DG, W_DAB, W_RK, W_MS, W_RHS, W_H, W_SCB) = range(28)
+ W_UBB, W_P, W_DP, W_G, W_DG, W_DAB, W_RK, W_MS, W_RHS, W_H, W_SCB, W_V) = range(29)
 
 
 @njit(cache=True)
@@ -50,7 +50,8 @@ def workspace():
             np.zeros((3, 3)), np.zeros((3, 3)),                         # G, Ġ of one body
             np.zeros((2, 3)), np.zeros((8, 3)),                         # ȧ, ḃ; the RK4 stage vectors
             np.zeros((3, 3)), np.zeros(3),                              # s M̄ and the right-hand side of (4.12)
-            np.zeros(3), np.zeros((2, 3)))                              # C̄ q̇; sin b_i, cos b_i
+            np.zeros(3), np.zeros((2, 3)),                              # C̄ q̇; sin b_i, cos b_i
+            np.zeros(3))                                                # Ġ q̇ of one body
 
 
 @njit(cache=True)
@@ -367,7 +368,7 @@ def _velocity_product1(p, dq, da, db, ws):
                                + L * (uab[i, k] * da[i] + ubb[i, k] * db[i]) * db[i])
     _rods_solve(p, ws, X, 1)                # column 0: s̈₀ of [a, b, P]
     I2 = p[kc.I2_AT:kc.I2_AT + 9].reshape(3, 3)
-    v = np.empty(3)
+    v = ws[W_V]                             # (not a fresh array: this runs four times a control tick)
     for i in range(3):
         dda, ddb = X[i, 0], X[3 + i, 0]
         dca, ddca = ws[W_DCA][i], ws[W_DDCA][i]
@@ -395,30 +396,70 @@ def _velocity_product1(p, dq, da, db, ws):
     _acc_trans_h(Mb, gb, hv, mp, g, Rm[9:12], v)
 
 
+@njit(cache=True, inline="always")
+def _cols(G):
+    """The columns of a 3×3 G as tuples (read once: the sums below then run on registers, not on
+    arrays the compiler must assume the stores to M̄ may change)."""
+    return (G[0, 0], G[1, 0], G[2, 0]), (G[0, 1], G[1, 1], G[2, 1]), (G[0, 2], G[1, 2], G[2, 2])
+
+
+@njit(cache=True, inline="always")
+def _dot(x, y):
+    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+
+
+@njit(cache=True, inline="always")
+def _add_sym(Mb, i00, i01, i02, i11, i12, i22):
+    """M̄ += a symmetric increment (the lower entries are the upper ones: m x_a·x_c = m x_c·x_a exactly)."""
+    Mb[0, 0] += i00
+    Mb[0, 1] += i01
+    Mb[0, 2] += i02
+    Mb[1, 0] += i01
+    Mb[1, 1] += i11
+    Mb[1, 2] += i12
+    Mb[2, 0] += i02
+    Mb[2, 1] += i12
+    Mb[2, 2] += i22
+
+
 @njit(cache=True)
 def _acc_trans_h(Mb, gb, hv, m, g, G, v):
     """M̄ += m GᵀG, C̄ q̇ += m Gᵀ v (v = Ġ q̇), ḡ += m g G_z (a translating body; in place)."""
-    for a in range(3):
-        gb[a] += m * g * G[2, a]
-        hv[a] += m * (G[0, a] * v[0] + G[1, a] * v[1] + G[2, a] * v[2])
-        for c in range(3):
-            Mb[a, c] += m * (G[0, a] * G[0, c] + G[1, a] * G[1, c] + G[2, a] * G[2, c])
+    x0, x1, x2 = _cols(G)
+    vv = (v[0], v[1], v[2])
+    gb[0] += m * g * x0[2]
+    gb[1] += m * g * x1[2]
+    gb[2] += m * g * x2[2]
+    hv[0] += m * _dot(x0, vv)
+    hv[1] += m * _dot(x1, vv)
+    hv[2] += m * _dot(x2, vv)
+    _add_sym(Mb, m * _dot(x0, x0), m * _dot(x0, x1), m * _dot(x0, x2), m * _dot(x1, x1), m * _dot(x1, x2),
+             m * _dot(x2, x2))
 
 
 @njit(cache=True)
 def _acc_rot_h(Mb, hv, I, G, al, dq):
     """M̄ += GᵀIG, C̄ q̇ += Gᵀ(I α₀ + ω × Iω) with ω = G q̇, α₀ = Ġ q̇ (body frame, in place)."""
     w0, w1, w2, v0, v1, v2 = _spin(I, G, dq)
-    t0 = I[0, 0] * al[0] + I[0, 1] * al[1] + I[0, 2] * al[2] + (w1 * v2 - w2 * v1)
-    t1 = I[1, 0] * al[0] + I[1, 1] * al[1] + I[1, 2] * al[2] + (w2 * v0 - w0 * v2)
-    t2 = I[2, 0] * al[0] + I[2, 1] * al[1] + I[2, 2] * al[2] + (w0 * v1 - w1 * v0)
-    for c in range(3):
-        ig0 = I[0, 0] * G[0, c] + I[0, 1] * G[1, c] + I[0, 2] * G[2, c]
-        ig1 = I[1, 0] * G[0, c] + I[1, 1] * G[1, c] + I[1, 2] * G[2, c]
-        ig2 = I[2, 0] * G[0, c] + I[2, 1] * G[1, c] + I[2, 2] * G[2, c]
-        hv[c] += G[0, c] * t0 + G[1, c] * t1 + G[2, c] * t2
-        for a in range(3):
-            Mb[a, c] += G[0, a] * ig0 + G[1, a] * ig1 + G[2, a] * ig2
+    r0, r1, r2 = (I[0, 0], I[0, 1], I[0, 2]), (I[1, 0], I[1, 1], I[1, 2]), (I[2, 0], I[2, 1], I[2, 2])
+    aa = (al[0], al[1], al[2])
+    t = (_dot(r0, aa) + (w1 * v2 - w2 * v1), _dot(r1, aa) + (w2 * v0 - w0 * v2), _dot(r2, aa) + (w0 * v1 - w1 * v0))
+    x0, x1, x2 = _cols(G)
+    ig0 = (_dot(r0, x0), _dot(r1, x0), _dot(r2, x0))      # I G, column by column
+    ig1 = (_dot(r0, x1), _dot(r1, x1), _dot(r2, x1))
+    ig2 = (_dot(r0, x2), _dot(r1, x2), _dot(r2, x2))
+    hv[0] += _dot(x0, t)
+    hv[1] += _dot(x1, t)
+    hv[2] += _dot(x2, t)
+    Mb[0, 0] += _dot(x0, ig0)
+    Mb[1, 0] += _dot(x1, ig0)
+    Mb[2, 0] += _dot(x2, ig0)
+    Mb[0, 1] += _dot(x0, ig1)
+    Mb[1, 1] += _dot(x1, ig1)
+    Mb[2, 1] += _dot(x2, ig1)
+    Mb[0, 2] += _dot(x0, ig2)
+    Mb[1, 2] += _dot(x1, ig2)
+    Mb[2, 2] += _dot(x2, ig2)
 
 
 @njit(cache=True, inline="always")
