@@ -298,33 +298,47 @@ def _axes_in_two_threads(traj, coeffs, spu, seg_args, beside):
 
     Returns ([(ideal, segments) per axis], beside()), each an (ok, value-or-exception)
     pair.  The kernels release the GIL; ``beside`` (the dynamic check) runs on this
-    thread first.  Everything is computed before any check is applied: plan()
-    raises the refusals in the reference's order (limits, dynamics, spacing; axis by
-    axis), and a refused attempt discards the segments.
+    thread first.  Six tasks, taken in turn by whichever thread is free: the three
+    axes' ideal steps, then their segments (each waiting for its axis's steps), so
+    that neither thread is left with two whole axes.  Everything is computed before
+    any check is applied: plan() raises the refusals in the reference's order
+    (limits, dynamics, spacing; axis by axis), and a refused attempt discards the
+    segments.
     """
     E, min_sp, f = seg_args
-    out = [None, None, None]
+    ist = [None, None, None]
+    seg = [None, None, None]
+    ready = [threading.Event() for _ in range(3)]
     todo = queue.SimpleQueue()
-    for j in range(3):
-        todo.put(j)
+    for task in ((0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2)):
+        todo.put(task)
 
-    def axis(j):
+    def steps(j):
         try:
-            ist = (True, ideal_steps(traj.t, coeffs[:, j], spu[j], traj.q[:, j]))
+            ist[j] = (True, ideal_steps(traj.t, coeffs[:, j], spu[j], traj.q[:, j]))
         except Exception as exc:                # re-raised by plan() in the reference's order
-            return (False, exc), (False, exc)
+            ist[j] = (False, exc)
+        finally:
+            ready[j].set()
+
+    def segments(j):
+        ready[j].wait()
+        if not ist[j][0]:
+            seg[j] = ist[j]
+            return
+        a = ist[j][1]
         try:
-            return ist, (True, compress_times(j, ist[1].times, traj.t[0], f, ist[1].dirs, E, min_sp[j]))
+            seg[j] = (True, compress_times(j, a.times, traj.t[0], f, a.dirs, E, min_sp[j]))
         except Exception as exc:
-            return ist, (False, exc)
+            seg[j] = (False, exc)
 
     def drain():
         while True:
             try:
-                j = todo.get_nowait()
+                kind, j = todo.get_nowait()
             except queue.Empty:
                 return
-            out[j] = axis(j)
+            (segments if kind else steps)(j)
 
     worker = threading.Thread(target=drain, name="plan-axes", daemon=True)
     worker.start()
@@ -335,7 +349,7 @@ def _axes_in_two_threads(traj, coeffs, spu, seg_args, beside):
     finally:
         drain()
         worker.join()
-    return out, got
+    return [(ist[j], seg[j]) for j in range(3)], got
 
 
 def _min_spacing(config, clock_hz, override):
