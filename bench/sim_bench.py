@@ -231,13 +231,17 @@ def batched_rtf(desc, path, P0, duration, dt, K):
     return K * duration / wall, K * duration / cpu
 
 
-def lockstep_rate(desc, path, P0, duration, dt, N):
+def lockstep_rate(desc, path, P0, duration, dt, N, repeats=5):
     """Robot-seconds per (wall, CPU) second of ``sim.batch.run_batch``: N robots (exact plants, PD, text
-    gains) in one compiled call, the study engine (issue 11's "many robots")."""
+    gains) in one compiled call, the study engine (issue 11's "many robots"): after a warm-up pass of all N,
+    the median of ``repeats`` runs."""
     from delta_core.sim.batch import BatchCase, run_batch
     cases = [BatchCase(desc, controller="pd", gains="text") for _ in range(N)]
     run_batch(desc, cases[:1], path, 0.01, 1.0 / dt, t_from=0.0, P0=P0)      # compile / load the cache
-    _, wall, cpu = timed_run(lambda: run_batch(desc, cases, path, duration, 1.0 / dt, t_from=0.0, P0=P0))
+    run_batch(desc, cases, path, min(duration, 0.2), 1.0 / dt, t_from=0.0, P0=P0)   # warm: all N robots
+    runs = [timed_run(lambda: run_batch(desc, cases, path, duration, 1.0 / dt, t_from=0.0, P0=P0))
+            for _ in range(repeats)]
+    wall, cpu = float(np.median([r[1] for r in runs])), float(np.median([r[2] for r in runs]))
     return N * duration / wall, N * duration / cpu
 
 
@@ -365,7 +369,7 @@ def main(argv=None) -> dict:
 
     say(f"[5/5] batched: {args.batch} robots in lock-step (PD, {min(0.3, args.duration):g} s)")
     bw, bc = batched_rtf(desc, path, P0, min(0.3, args.duration), dt, args.batch)
-    lw, lc = lockstep_rate(desc, path, P0, args.duration, dt, args.batch)
+    lw, lc = lockstep_rate(desc, path, P0, args.duration, dt, args.batch, max(args.repeats, 5))
     results["batched"] = dict(K=args.batch, aggregate_rtf_wall=bw, aggregate_rtf_cpu=bc,
                               lockstep_wall=lw, lockstep_cpu=lc)
     say(f"  batched Plant (simulate): aggregate RTF {bw:.2f} wall / {bc:.2f} CPU (robot-seconds per second)")

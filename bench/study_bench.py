@@ -2,7 +2,8 @@
 
 1. robot-seconds simulated per CPU-second of ``sim.batch.run_batch`` at
    N = 64 (3RUS, SMC designed on model 2, ±20 % mass/inertia plants with
-   payload, friction, noise, disturbance; 2 s at 1 kHz), median of repeats,
+   payload, friction, noise, disturbance; 2 s at 1 kHz), after a warm-up pass
+   of all N robots, median of 7 repeats (the slowest and fastest shown),
    against the reference route (``sim.simulate``, one robot, compiled Plant)
    measured in the same run;
 2. ``--runs N``: a study of N two-second runs on a LocalCluster of this
@@ -54,12 +55,14 @@ def batch_rate(N: int, duration: float, repeats: int) -> dict:
     cases = [batch_case(spec, r) for r in all_rows(spec)]
     path = _path(spec)
     run_batch(spec.desc, cases[:2], path, 0.05, t_from=0.0)            # compile / load the cache
+    run_batch(spec.desc, cases, path, 0.2, t_from=0.0)                 # warm: all N robots' memory and code
     cpu = []
     for _ in range(repeats):
         t0 = time.process_time()
         run_batch(spec.desc, cases, path, duration, t_from=1.0)
         cpu.append(time.process_time() - t0)
     c = float(np.median(cpu))
+    spread = [N * duration / max(cpu), N * duration / min(cpu)]        # the slowest and the fastest repeat
     # baseline: the reference closed loop (Python loop over ticks, compiled Plant), one robot, same plant kind
     rd = 0.3
     ctrl = make_controller("smc", spec.desc, 2, "tuned")
@@ -67,8 +70,8 @@ def batch_rate(N: int, duration: float, repeats: int) -> dict:
     t0 = time.process_time()
     simulate(spec.desc, ctrl, path, rd, plant=Plant(spec.desc, torque_limit=17.5))
     base = rd / (time.process_time() - t0)
-    return dict(N=N, duration=duration, cpu_s=c, robot_s_per_cpu_s=N * duration / c,
-                reference_robot_s_per_cpu_s=base, ratio=N * duration / c / base)
+    return dict(N=N, duration=duration, cpu_s=c, robot_s_per_cpu_s=N * duration / c, repeats=repeats,
+                spread_robot_s_per_cpu_s=spread, reference_robot_s_per_cpu_s=base, ratio=N * duration / c / base)
 
 
 def study_rate(runs: int, workers: int | None) -> dict:
@@ -87,7 +90,7 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(prog="python -m bench.study_bench", description=__doc__.splitlines()[0])
     ap.add_argument("--batch", type=int, default=64, help="robots in lock-step (default 64)")
     ap.add_argument("--duration", type=float, default=2.0)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=7, help="timed runs of the batch (the median is reported)")
     ap.add_argument("--runs", type=int, default=0, help="also run a study of this many 2 s runs on a LocalCluster")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--out", type=Path, default=None, help="write study_bench.json here")
@@ -98,8 +101,9 @@ def main(argv=None) -> dict:
     b = batch_rate(args.batch, args.duration, args.repeats)
     out["batch"] = b
     say(f"[1] N = {b['N']} robots in lock-step, {b['duration']:g} s at 1 kHz: {b['robot_s_per_cpu_s']:.1f} "
-        f"robot-s per CPU-s (aim >= {AIM_ROBOT_S_PER_CPU_S:g}); reference route {b['reference_robot_s_per_cpu_s']:.2f} "
-        f"-> {b['ratio']:.0f}x")
+        f"robot-s per CPU-s, median of {b['repeats']} (slowest {b['spread_robot_s_per_cpu_s'][0]:.1f}, fastest "
+        f"{b['spread_robot_s_per_cpu_s'][1]:.1f}; aim >= {AIM_ROBOT_S_PER_CPU_S:g}); reference route "
+        f"{b['reference_robot_s_per_cpu_s']:.2f} -> {b['ratio']:.0f}x")
     if args.runs:
         s = study_rate(args.runs, args.workers)
         out["study"] = s
@@ -109,7 +113,9 @@ def main(argv=None) -> dict:
     rep = Report("study", "Many robots in lock-step and robustness studies (3RUS, 1 kHz, 2 s runs)")
     rep.add(f"N = {b['N']} robots in lock-step, robot-seconds per CPU-second", b["robot_s_per_cpu_s"],
             "robot-s/s", aim=(">=", AIM_ROBOT_S_PER_CPU_S),
-            baseline=f"reference numpy route {b['reference_robot_s_per_cpu_s']:.1f} robot-s/s")
+            baseline=f"reference numpy route {b['reference_robot_s_per_cpu_s']:.1f} robot-s/s",
+            note=f"median of {b['repeats']}, {b['spread_robot_s_per_cpu_s'][0]:.1f}–"
+                 f"{b['spread_robot_s_per_cpu_s'][1]:.1f}")
     if args.runs:
         rep.add(f"study of {s['runs']} two-second runs on {s['workers']} local Dask workers, wall time",
                 s["wall_s"], "s", aim=("<=", AIM_SECONDS) if s["runs"] >= 10_000 else None,
