@@ -260,10 +260,14 @@ ISR(VEC, ISR_NAKED)                                                             
 _Static_assert(offsetof(struct seg, iv) == SEG_O_IV && offsetof(struct seg, add) == SEG_O_ADD &&
                offsetof(struct seg, flags) == SEG_O_FL && offsetof(struct seg, count) == SEG_O_CNT &&
                sizeof(struct seg) == SEG_SIZE, "struct seg layout (stepper_rt.h) and the assembly disagree");
-_Static_assert(SEG_SLOW == 8 && _SFR_IO_ADDR(PORTA) == 0x02 && _SFR_IO_ADDR(GPIOR0) == 0x1E,
+_Static_assert(SEG_SLOW == 8 && SEG_CONST == 32 && _SFR_IO_ADDR(PORTA) == 0x02 && _SFR_IO_ADDR(GPIOR0) == 0x1E,
                "constants of the step handler's assembly");
-#define EIFR_IO 0x1C
-_Static_assert(_SFR_IO_ADDR(EIFR) == EIFR_IO && INTF4 == 4, "EIFR for the step handler's assembly");
+/* the estop input's pin (asserted low): another axis's step is not run
+ * inline while it is asserted, so INT4 comes first.  (The pin, not INTF4:
+ * simavr 1.6 keeps a 1 written to EIFR, so the flag would read as set for
+ * ever and no step would be run inline in the simulation.) */
+#define PINE_IO 0x0C
+_Static_assert(_SFR_IO_ADDR(PINE) == PINE_IO && PE4 == 4, "PINE for the step handler's assembly");
 #define STEP_FAST(K, N, TIFR_IO, AX, TIFR_A, BX, TIFR_B)                                             \
 void __vector_step_fast_##K(void) __attribute__((naked, used, externally_visible)); \
 void __vector_step_fast_##K(void)                                               \
@@ -286,12 +290,13 @@ void __vector_step_fast_##K(void)                                               
     "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t"                                 \
     "lds r24, %[iv]+2\n\t" "adc r26, r24\n\t" "lds r24, %[iv]+3\n\t" "adc r27, r24\n\t" \
     "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"                                 \
-    /* iv += add */                                                             \
+    /* iv += add (not at a constant rate: GPIOR0 bit 3 + axis) */               \
+    "sbic " XS(0x1E) ", %[cbit]\n\t" "rjmp 33f\n\t"                             \
     "lds r24, %[iv]\n\t" "lds r25, %[add]\n\t" "add r24, r25\n\t" "sts %[iv], r24\n\t" \
     "lds r24, %[iv]+1\n\t" "lds r25, %[add]+1\n\t" "adc r24, r25\n\t" "sts %[iv]+1, r24\n\t" \
     "lds r24, %[iv]+2\n\t" "lds r25, %[add]+2\n\t" "adc r24, r25\n\t" "sts %[iv]+2, r24\n\t" \
     "lds r24, %[iv]+3\n\t" "lds r25, %[add]+3\n\t" "adc r24, r25\n\t" "sts %[iv]+3, r24\n\t" \
-    "clt\n\t"                       /* T: the DIR pin changes before this step */ \
+    "33: clt\n\t"                   /* T: the DIR pin changes before this step */ \
     /* wait for the falling edge */                                             \
     "20: sbiw r26, 1\n\t"                                                       \
     "21: sbic %[tifr], 1\n\t" "rjmp 23f\n\t"                                    \
@@ -310,7 +315,7 @@ void __vector_step_fast_##K(void)                                               
     "29: sts %[ocr]+1, r27\n\t" "sts %[ocr], r26\n\t"                           \
     /* another axis's edge pending and its next step ordinary?  run it now, */ \
     /* without leaving (saves the exit and entry; the UART waits) */            \
-    "24: sbic " XS(EIFR_IO) ", " XS(INTF4) "\n\t" "rjmp 27f\n\t" /* estop first */ \
+    "24: sbis " XS(PINE_IO) ", 4\n\t" "rjmp 27f\n\t"   /* estop input first */ \
     "sbic %[tifr_a], 1\n\t" "rjmp 40f\n\t"                                      \
     "26: sbic %[tifr_b], 1\n\t" "rjmp 41f\n\t"                                  \
     "27: pop r27\n\t" "pop r26\n\t"                                             \
@@ -341,6 +346,8 @@ void __vector_step_fast_##K(void)                                               
     "push r26\n\t" "push r27\n\t" "push r28\n\t" "push r29\n\t"                 \
     "lds r28, %[qp]\n\t" "lds r29, %[qp]+1\n\t"                                 \
     "ldd r25, Y+" XS(SEG_O_FL) "\n\t" "sbrc r25, " XS(3) "\n\t" "rjmp 14f\n\t"           \
+    /* its constant-rate bit (SEG_CONST; the general handler sets it too) */    \
+    "cbi " XS(0x1E) ", %[cbit]\n\t" "sbrc r25, " XS(5) "\n\t" "sbi " XS(0x1E) ", %[cbit]\n\t" \
     "andi r25, " XS(SEG_DIRPIN) "\n\t" "lds r24, %[dirpin]\n\t" "clt\n\t"               \
     "cp r25, r24\n\t" "breq 12f\n\t"                                            \
     "set\n\t" "sts %[dirpin], r25\n\t" "rjmp 12f\n\t"   /* T: DIR changes */    \
@@ -378,7 +385,7 @@ void __vector_step_fast_##K(void)                                               
        [iv] "i"(&stepper_rt[K].iv), [add] "i"(&stepper_rt[K].add),              \
        [q0] "i"(&stepper_rt[K].q[0]),                                           \
        [ocr] "i"(&OCR##N##A), [tcnt] "i"(&TCNT##N), [tifr] "I"(TIFR_IO),        \
-       [bit] "I"(K), [tifr_a] "I"(TIFR_A), [tifr_b] "I"(TIFR_B),                \
+       [bit] "I"(K), [cbit] "I"(K + 3), [tifr_a] "I"(TIFR_A), [tifr_b] "I"(TIFR_B), \
        [bit_a] "I"(AX), [bit_b] "I"(BX));                                       \
 }
 
@@ -454,10 +461,14 @@ static uint32_t load_exact(struct axis_rt *a, const struct seg *s, uint32_t anch
     return (uint32_t)(T >> 16);
 }
 
+/* the fast-path bit of axis k, and its constant-rate bit (k + 3: the
+ * segment's add is 0, the fast path skips iv += add) */
 static void set_fast(uint8_t k, uint8_t on)
 {
-    if (on)
-        GPIOR0 |= _BV(k);
+    if (on && stepper_rt[k].add == 0)
+        GPIOR0 |= _BV(k) | _BV(k + 3);
+    else if (on)
+        GPIOR0 = (GPIOR0 & ~_BV(k + 3)) | _BV(k);
     else
         GPIOR0 &= ~_BV(k);
 }
