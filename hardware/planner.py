@@ -298,34 +298,31 @@ def _axes_in_two_threads(traj, coeffs, spu, seg_args, beside):
 
     Returns ([(ideal, segments) per axis], beside()), each an (ok, value-or-exception)
     pair.  The kernels release the GIL; ``beside`` (the dynamic check) runs on this
-    thread first.  Six tasks, taken in turn by whichever thread is free: the three
-    axes' ideal steps, then their segments (each waiting for its axis's steps), so
-    that neither thread is left with two whole axes.  Everything is computed before
-    any check is applied: plan() raises the refusals in the reference's order
+    thread first.  The tasks are the three axes' ideal steps and, queued as each of
+    those ends, that axis's segments; whichever thread is free takes the next one, so
+    that neither is left with two whole axes, and no thread waits for the other's task
+    (a busy machine may not run the other thread for a while).  Everything is computed
+    before any check is applied: plan() raises the refusals in the reference's order
     (limits, dynamics, spacing; axis by axis), and a refused attempt discards the
     segments.
     """
     E, min_sp, f = seg_args
     ist = [None, None, None]
     seg = [None, None, None]
-    ready = [threading.Event() for _ in range(3)]
     todo = queue.SimpleQueue()
-    for task in ((0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2)):
-        todo.put(task)
+    for j in range(3):
+        todo.put((0, j))
 
     def steps(j):
         try:
             ist[j] = (True, ideal_steps(traj.t, coeffs[:, j], spu[j], traj.q[:, j]))
         except Exception as exc:                # re-raised by plan() in the reference's order
             ist[j] = (False, exc)
-        finally:
-            ready[j].set()
-
-    def segments(j):
-        ready[j].wait()
-        if not ist[j][0]:
             seg[j] = ist[j]
             return
+        todo.put((1, j))
+
+    def segments(j):
         a = ist[j][1]
         try:
             seg[j] = (True, compress_times(j, a.times, traj.t[0], f, a.dirs, E, min_sp[j]))
@@ -349,6 +346,7 @@ def _axes_in_two_threads(traj, coeffs, spu, seg_args, beside):
     finally:
         drain()
         worker.join()
+        drain()                                 # segments queued by the worker's last ideal steps
     return [(ist[j], seg[j]) for j in range(3)], got
 
 
