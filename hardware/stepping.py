@@ -36,6 +36,9 @@ import numpy as np
 
 from . import stepping_kernels as _kernels
 from .protocol import FRAC_BITS, HEAD_DIR_NEG, HEAD_FINAL, MAX_ADD, MAX_COUNT, MAX_INTERVAL
+from .stepping_buffers import POOL
+
+_NO_TIMES, _NO_DIRS = np.zeros(0), np.zeros(0, np.int8)   # no pooled pair: the kernel allocates
 
 # ----------------------------------------------------------------- ideal steps
 
@@ -140,10 +143,16 @@ def _ideal_compiled(t_knots, split, steps_per_unit, q_knots):
     cx, h, d, piece, sa, sb = split
     use_xk = q_knots is not None
     xk = np.asarray(q_knots, dtype=float) * steps_per_unit if use_xk else h
+    free = POOL.take()                                  # memory of an earlier plan, no fresh pages
+    tb, db = free if free is not None else (_NO_TIMES, _NO_DIRS)
     times, dirs, *ext, code = _kernels.ideal(np.ascontiguousarray(cx), np.ascontiguousarray(d), piece, sa, sb,
-                                             np.ascontiguousarray(t_knots, dtype=float), h, xk, use_xk)
+                                             np.ascontiguousarray(t_knots, dtype=float), h, xk, use_xk, tb, db)
     if code < 0:                                        # would be a solver bug: never send it
         raise ArithmeticError("step times out of order: crossing solver failed")
+    if times.size <= tb.size:                           # in the pool's pair: numpy views of it (counted)
+        times, dirs = tb[:times.size], db[:times.size]
+    else:
+        POOL.adopt(times, dirs)
     return IdealSteps(times, dirs, *(float(v) for v in ext))
 
 
@@ -253,10 +262,21 @@ def _crossings(pc: _Pieces):
     step = f / np.where(fp != 0, fp, np.inf)
     s = s - step
     good = (np.abs(step) <= 1e-7) & (s >= lo) & (s <= hi) & (fp != 0)
-    if not good.all():                                    # near reversals: bracketed Newton
+    if not good.all():
+        # a second Newton step from inside the bracket settles all but a few (~6 % of the steps miss
+        # 1e-7 after one, ~0.02 % after two); only those take the bracketed iteration
         bad = np.flatnonzero(~good)
-        s[bad] = _newton(cr[:, bad], np.clip(s[bad], lo[bad], hi[bad]), lo[bad].copy(),
-                         hi[bad].copy(), sgn[bad])
+        lb, hb = lo[bad], hi[bad]
+        s1 = np.clip(s[bad], lb, hb)
+        f, fp = _horner2(cr[:, bad], s1)
+        step = f / np.where(fp != 0, fp, np.inf)
+        s2 = s1 - step
+        ok2 = (np.abs(step) <= 1e-7) & (s2 >= lb) & (s2 <= hb) & (fp != 0)
+        s[bad[ok2]] = s2[ok2]
+        bad = bad[~ok2]
+        if bad.size:                                      # near reversals: bracketed Newton
+            s[bad] = _newton(cr[:, bad], np.clip(s[bad], lo[bad], hi[bad]), lo[bad].copy(),
+                             hi[bad].copy(), sgn[bad])
     times = t_knots[piece[rep]] + s * h[piece[rep]]
     if times.size > 1 and np.diff(times).min() < 0:   # would be a solver bug: never send it
         raise ArithmeticError("step times out of order: crossing solver failed")
@@ -509,16 +529,16 @@ def _compress_compiled(axis, src, dirs, early_ticks, min_spacing, frac_bits, mer
     """`compress_axis` by the compiled kernel of the tick source ``src``; None where the numpy route must
     decide (a refusal).
 
-    Scratch arrays are allocated but only their first entries are touched (fresh
-    pages cost more than the arithmetic here).
+    The scratch arrays are this thread's, reused from plan to plan (``stepping_buffers``: fresh pages
+    cost more than the arithmetic here).
     """
     dr = np.ascontiguousarray(dirs, dtype=np.int8)
     K = src[0].size
     E = float(early_ticks)
-    run_end, ratio = np.empty(K, np.int64), np.empty(K)
+    run_end, ratio = POOL.scratch("run_end", K, np.int64), POOL.scratch("ratio", K)   # this thread's
     nr = _kernels.chunk_levels(src, E, run_end, ratio)
-    with np.errstate(divide="ignore"):
-        root = np.cbrt(ratio[:nr])                 # numpy's cube root: the reference's chunks on any CPU
+    with np.errstate(divide="ignore"):             # numpy's cube root: the reference's chunks on any CPU
+        root = np.cbrt(ratio[:nr], out=POOL.scratch("root", nr))
     for cap in (min(K, K // 16 + 256), K):        # room for the usual number of segments, else for K
         segs = np.empty((4, cap), np.int64)
         code, ns = _kernels.compress(src, dr, E, int(min_spacing), int(frac_bits), (run_end, root),
