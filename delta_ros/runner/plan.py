@@ -35,7 +35,10 @@ def node_parameters(opts: RunOptions) -> dict:
     # clock: in one message up to 60 s (processing a window stalls a one-process loop),
     # started far enough ahead for IK and controller to have it before its first point
     windowed = n_samples > (5000 if sim_time else 60_000)
-    lead_s = 1.0 + 2e-4 * min(n_samples, 60_000)
+    # (the processing, mostly the (de)serialization of the trajectories in four nodes, took
+    # 0.4-0.55 ms per sample at a load average of 3-4 on 2 vCPUs: 1.3-1.7 s for a 30 s run,
+    # past a lead of 2e-4 s per sample, so the loop stalled inside the scored window)
+    lead_s = 1.0 + 6e-4 * min(n_samples, 60_000)
     gen = dict(robot=opts.robot, path=opts.path, period_s=float(opts.period_s),
                duration_s=float(opts.duration_s), sample_rate_hz=float(traj_rate),
                window_s=1.0 if windowed else 0.0, use_sim_time=sim_time,
