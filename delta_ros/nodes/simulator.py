@@ -5,7 +5,8 @@ joints in the robot's order) and publishes ``joint_states``
 (sensor_msgs/JointState: the active joints with position, velocity and the
 applied effort, then the passive rod angles psi/theta1..3 and gamma1..3 with
 position and velocity), ``platform_pose`` (geometry_msgs/PoseStamped of the
-platform centre in ``base``) and ``robot_markers``
+platform centre in ``base``; on the wall clock sent once the state's command
+is in, or at the next tick) and ``robot_markers``
 (visualization_msgs/MarkerArray of base, arms/sliders, rods and platform).
 
 Clock modes (parameter ``clock``):
@@ -225,6 +226,7 @@ class SimulatorNode(Node):
         self.timing = LoopAccounting()  # wall mode: latency and missed cycles, command by command
         self.tick_lateness_s = []      # wall mode: how late each tick fired
         self._pub_wall = None
+        self._pose_pending = None      # wall clock: the pose of the state out last (see _publish)
         self._got_command = False
         self.braked = True             # no integration until a controller's first command
         self._last_command_wall = None
@@ -262,7 +264,13 @@ class SimulatorNode(Node):
     def latencies_s(self) -> list:
         return self.timing.latencies_s
 
+    def _flush_pose(self) -> None:
+        if self._pose_pending is not None:
+            pose, self._pose_pending = self._pose_pending, None
+            self.pose_pub.publish(pose)
+
     def stop(self) -> None:
+        self._flush_pose()
         self.timing.settle()
         for t in (self._timer, self._resend_timer):
             if t is not None:
@@ -337,6 +345,7 @@ class SimulatorNode(Node):
             self._tau_values = tuple(tau.tolist())
             self.timing.command_received(self._tau_values, time.perf_counter())
             self._got_command = True
+            self._flush_pose()
             return
         if self.done:
             return                      # the answer to the final state: nothing to step
@@ -434,6 +443,8 @@ class SimulatorNode(Node):
             if self.cfg.duration_ns and self.k * self.cfg.period_ns >= self.cfg.duration_ns:
                 break
         self._publish()
+        if self.k % 16 == 0:            # a little at a time, not one long pause per diagnostics round
+            self.timing.settle(now)
 
     def _brake_if_silent(self, now: float) -> None:
         """Wall clock: brakes on when the commands stopped (the last one held no longer)."""
@@ -474,9 +485,16 @@ class SimulatorNode(Node):
         self._pub_wall = time.perf_counter()
         if cfg.clock == "wall":
             self.timing.state_published(self.t_ns, self._pub_wall)
+        self._flush_pose()              # the last state's pose, if its command never came
         self.state_pub.publish(js)
-        # the pose only feeds observers: after the state, off the controller's critical path
-        self.pose_pub.publish(self._pose.bytes(sec, nsec, s[9], s[10], s[11]))
+        # the pose only feeds observers: off the controller's critical path, after the state on
+        # the sim clock and, on the wall clock, once the command answering the state is in (the
+        # executor would dispatch the observer's pose before the command)
+        pose = self._pose.bytes(sec, nsec, s[9], s[10], s[11])
+        if cfg.clock == "wall" and not self.done:
+            self._pose_pending = pose
+        else:
+            self.pose_pub.publish(pose)
         if cfg.marker_period_s and self._pub_wall - self._last_marker >= cfg.marker_period_s:
             self._last_marker = self._pub_wall
             self.marker_pub.publish(self.markers(q, s[9:12].copy(), time_msg(t)))
@@ -517,6 +535,7 @@ class SimulatorNode(Node):
         if self.running:
             self.timing.settle(time.perf_counter())
         lat = np.asarray(self.latencies_s[-5000:])
+        p50, p99 = np.percentile(lat, (50, 99)) * 1e3 if lat.size else (None, None)
         self.diag_pub.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
             self.get_fully_qualified_name(), level, self.last_error or
             ("done" if self.done else ("stopped" if not self.running else
@@ -525,8 +544,8 @@ class SimulatorNode(Node):
             clock=self.cfg.clock, braked=self.braked, sim_time_s=f"{self.sim_time_s:.6f}", cycles=self.cycles,
             overrun_steps=self.overrun_steps,
             missed_cycles=self.missed, refused=self.refusals.total,
-            latency_p50_ms=f"{np.percentile(lat, 50) * 1e3:.3f}" if lat.size else "",
-            latency_p99_ms=f"{np.percentile(lat, 99) * 1e3:.3f}" if lat.size else "")))
+            latency_p50_ms=f"{p50:.3f}" if lat.size else "",
+            latency_p99_ms=f"{p99:.3f}" if lat.size else "")))
 
 
 def main(args=None) -> int:
