@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import threading
 import time
 from pathlib import Path
 
@@ -56,12 +57,17 @@ def batch_rate(N: int, duration: float, repeats: int) -> dict:
     path = _path(spec)
     run_batch(spec.desc, cases[:2], path, 0.05, t_from=0.0)            # compile / load the cache
     run_batch(spec.desc, cases, path, 0.2, t_from=0.0)                 # warm: all N robots' memory and code
-    cpu = []
+    cpu, own = [], []
     for _ in range(repeats):
-        t0 = time.process_time()
+        t0, o0 = time.process_time(), time.thread_time()
         run_batch(spec.desc, cases, path, duration, t_from=1.0)
         cpu.append(time.process_time() - t0)
+        own.append(time.thread_time() - o0)
     c = float(np.median(cpu))
+    # the batch runs on this thread alone: process time above thread time is other threads of the
+    # process (an earlier bench's executor, BLAS workers spinning), a cause of pass-to-pass spread
+    threads = threading.active_count()
+    own_rate = N * duration / float(np.median(own))
     spread = [N * duration / max(cpu), N * duration / min(cpu)]        # the slowest and the fastest repeat
     # baseline: the reference closed loop (Python loop over ticks, compiled Plant), one robot, same plant kind
     rd = 0.3
@@ -71,7 +77,8 @@ def batch_rate(N: int, duration: float, repeats: int) -> dict:
     simulate(spec.desc, ctrl, path, rd, plant=Plant(spec.desc, torque_limit=17.5))
     base = rd / (time.process_time() - t0)
     return dict(N=N, duration=duration, cpu_s=c, robot_s_per_cpu_s=N * duration / c, repeats=repeats,
-                spread_robot_s_per_cpu_s=spread, reference_robot_s_per_cpu_s=base, ratio=N * duration / c / base)
+                spread_robot_s_per_cpu_s=spread, thread_robot_s_per_cpu_s=own_rate, python_threads=threads,
+                reference_robot_s_per_cpu_s=base, ratio=N * duration / c / base)
 
 
 def study_rate(runs: int, workers: int | None) -> dict:
@@ -103,7 +110,8 @@ def main(argv=None) -> dict:
     say(f"[1] N = {b['N']} robots in lock-step, {b['duration']:g} s at 1 kHz: {b['robot_s_per_cpu_s']:.1f} "
         f"robot-s per CPU-s, median of {b['repeats']} (slowest {b['spread_robot_s_per_cpu_s'][0]:.1f}, fastest "
         f"{b['spread_robot_s_per_cpu_s'][1]:.1f}; aim >= {AIM_ROBOT_S_PER_CPU_S:g}); reference route "
-        f"{b['reference_robot_s_per_cpu_s']:.2f} -> {b['ratio']:.0f}x")
+        f"{b['reference_robot_s_per_cpu_s']:.2f} -> {b['ratio']:.0f}x; by this thread's CPU time "
+        f"{b['thread_robot_s_per_cpu_s']:.1f} ({b['python_threads']} Python threads in the process)")
     if args.runs:
         s = study_rate(args.runs, args.workers)
         out["study"] = s
