@@ -64,7 +64,24 @@ def _batch(desc) -> None:
     run_batch(desc, cases, reference(desc), 0.004, t_from=0.0)
 
 
-STEPS = (("closed loops", _closed_loops), ("inverse dynamics", _inverse_dynamics), ("lock-step batch", _batch))
+def _one_robot(desc) -> None:
+    """One controller update and one plant step in one call each (what the ROS controller and simulator run)."""
+    from .control import CONTROLLERS, JointMeasurement, JointTarget, make_controller
+    from .control.single import CompiledUpdate
+    from .sim import Plant, PlantState, default_start
+    from .sim.single_step import SingleStepper
+
+    for plant in (Plant(desc), Plant.perturbed(desc), Plant(desc, model=2)):
+        st = plant.initial_state(default_start(desc))
+        SingleStepper(plant).step(PlantState(0.0, st.q, st.dq), np.zeros(3), 1e-3)
+    z = np.zeros(3)
+    for name in CONTROLLERS:
+        for design in (1, 2):
+            CompiledUpdate(make_controller(name, desc, design)).update(
+                0.0, JointTarget(st.q, z, z), JointMeasurement(st.q, z))
+
+
+STEPS = (("closed loops", _closed_loops), ("one-robot update and step", _one_robot), ("inverse dynamics", _inverse_dynamics), ("lock-step batch", _batch))
 
 
 def warm(robots: Iterable[str] = ROBOTS, extra: Iterable[tuple[str, Callable]] = (),
