@@ -36,6 +36,25 @@ def subscription_qos(depth: int = 10) -> QoSProfile:
     return control_qos(depth)
 
 
+def wait_until_matched(node, pub, timeout_s: float = 2.0) -> bool:
+    """Before publishing a trajectory: wait (≤ ``timeout_s``) until ``pub`` has matched every
+    subscription the ROS graph shows on its topic; True if it has.
+
+    The graph comes from discovery messages and can run ahead of the DDS match.  A volatile
+    subscription that the graph shows but this writer has not matched yet would lose the
+    sample for good (seen between two child processes on a loaded machine: the runner waited
+    60 s for a joint trajectory that had gone out before the IK node was matched).  The wait
+    polls DDS state, not the executor, and is over at once in the usual case.
+    """
+    import time
+    end = time.monotonic() + timeout_s
+    while pub.get_subscription_count() < node.count_subscribers(pub.topic_name):
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.002)
+    return True
+
+
 def hot_pub_events():
     """No QoS-event handlers on a per-cycle publisher.
 

@@ -25,7 +25,7 @@ from .. import diagnostics as dg
 from ..convert import joint_trajectory_msg, parse_platform_trajectory
 from ..launching import run_node
 from ..params import Param, ParameterSet, robot_param
-from ..qos import latched_qos, subscription_qos
+from ..qos import latched_qos, subscription_qos, wait_until_matched
 from ..validation import MessageError, Refusals
 
 
@@ -106,6 +106,7 @@ class InverseKinematicsNode(Node):
         out = joint_trajectory_msg(names, pts.start_ns, pts.t_ns, ik.q,
                                    None if pts.dx is None else ik.dq,
                                    None if pts.ddx is None else ik.ddq, frame_id=msg.header.frame_id)
+        wait_until_matched(self, self.pub)
         self.pub.publish(out)
         self.published += 1
         self._diag(dg.OK, f"trajectory of {pts.t_ns.size} points converted",

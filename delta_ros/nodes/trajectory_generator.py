@@ -40,7 +40,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from ..convert import platform_trajectory_msg, seconds_to_ns
 from ..launching import run_node
 from ..params import Param, ParameterSet, robot_param
-from ..qos import control_qos, latched_qos
+from ..qos import control_qos, latched_qos, wait_until_matched
 from ..validation import MessageError, Refusals, finite_vector
 
 PATHS = ("reference", "circle", "helix", "line", "point_to_point")
@@ -209,6 +209,7 @@ class TrajectoryGeneratorNode(Node):
         if self._await_timer is not None:        # started by hand before anyone listened
             self.destroy_timer(self._await_timer)
             self._await_timer = None
+        wait_until_matched(self, self.pub)          # before t0 is read: the wait may take a moment
         cfg = self.cfg
         now = self.get_clock().now().nanoseconds
         t0 = now + cfg.start_delay_ns if path is None else now
