@@ -227,19 +227,25 @@ def _guess_and_step(c0, c1, c2, c3, c4, c5, na_i, sg, xa_i, safe_i, m0_i, m1_i, 
 
 
 @njit(cache=True, nogil=True)
-def _second_step(c, i, level, s, lo, hi):
-    """`stepping._crossings`' second Newton step from s clipped to [lo, hi]: the new s, NaN if it does not settle."""
-    if s < lo:                                       # np.clip(s, lo, hi)
-        s = lo
-    if s > hi:
-        s = hi
+def _quintic(c, i, level, s):
+    """Row i of c (a quintic in s, constant term first) minus level, and its derivative, by Horner."""
     p = c[i, 5]
     dp = 0.0
     for j in range(4, 0, -1):
         dp = dp * s + p
         p = p * s + c[i, j]
     dp = dp * s + p
-    p = p * s + (c[i, 0] - level)
+    return p * s + (c[i, 0] - level), dp
+
+
+@njit(cache=True, nogil=True)
+def _second_step(c, i, level, s, lo, hi):
+    """`stepping._crossings`' second Newton step from s clipped to [lo, hi]: the new s, NaN if it does not settle."""
+    if s < lo:                                       # np.clip(s, lo, hi)
+        s = lo
+    if s > hi:
+        s = hi
+    p, dp = _quintic(c, i, level, s)
     step = p / (dp if dp != 0 else np.inf)
     new = s - step
     if abs(step) <= 1e-7 and new >= lo and new <= hi and dp != 0:
@@ -250,13 +256,7 @@ def _second_step(c, i, level, s, lo, hi):
 @njit(cache=True, nogil=True)
 def _newton_update(c, i, level, sg, s, lo, hi, tol):
     """One step of `stepping._newton` for one root of row i of c: (new s, lo, hi, done)."""
-    p = c[i, 5]
-    dp = 0.0
-    for j in range(4, 0, -1):
-        dp = dp * s + p
-        p = p * s + c[i, j]
-    dp = dp * s + p
-    p = p * s + (c[i, 0] - level)
+    p, dp = _quintic(c, i, level, s)
     if sg * p < 0:                                   # the root lies later in s
         lo = s
     else:
