@@ -131,11 +131,14 @@ class JointTrajectory:
             ddq = ddq * s + j * (j - 1) * ci[..., j]
         return q, dq / h, ddq / (h * h)
 
-    def dense(self, max_dt: float = 1e-3, min_points: int = 200):
-        """(t, q, dq, ddq) of the interpolant on a grid fine enough for limit checks."""
+    def dense(self, max_dt: float = 1e-3, min_points: int = 200, coeffs=None):
+        """(t, q, dq, ddq) of the interpolant on a grid fine enough for limit checks.
+
+        ``coeffs``: this trajectory's ``coefficients()`` when the caller has them already.
+        """
         n = max(min_points, int(math.ceil(self.duration / max_dt)) + 1)
         tt = np.unique(np.concatenate((np.linspace(self.t[0], self.t[-1], n), self.t)))
-        return (tt, *self.evaluate(tt))
+        return (tt, *self.evaluate(tt, coeffs))
 
     # ------------------------------------------------------------ constructors
     @classmethod

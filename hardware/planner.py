@@ -199,9 +199,9 @@ def _rates(traj, config, grid, max_total=None):
     return max(1.0, k_rate, k_acc, k_jump, k_tot), errs
 
 
-def _check_dynamic(traj, config, desc, max_total=None, compiled=True):
-    """(needed scale, first error or None) of rate, acceleration and torque."""
-    grid = traj.dense()
+def _check_dynamic(traj, config, desc, max_total=None, compiled=True, coeffs=None):
+    """(needed scale, first error or None) of rate, acceleration and torque (``coeffs``: traj's, if made)."""
+    grid = traj.dense(coeffs=coeffs)
     k, errs = _rates(traj, config, grid, max_total)
     if desc is not None:
         t, q, dq, ddq = grid
@@ -247,13 +247,15 @@ def plan(traj: JointTrajectory, config: BoardConfig, *, clock_hz: int, start_pos
         coeffs = traj.coefficients()
         if fast:    # the axes on two threads (nogil kernels), the dynamic check beside them
             axes, dyn = _axes_in_two_threads(traj, coeffs, spu, (E, min_sp, f),
-                                             lambda: _check_dynamic(traj, config, robot, max_rate_total))
+                                             lambda: _check_dynamic(traj, config, robot, max_rate_total,
+                                                                    coeffs=coeffs))
             ideal = tuple(_result(a[0]) for a in axes)
         else:
             ideal = tuple(ideal_steps(traj.t, coeffs[:, j], spu[j], traj.q[:, j], compiled=False)
                           for j in range(3))
         _limits(traj, config, ideal, robot)
-        k, err = _result(dyn) if fast else _check_dynamic(traj, config, robot, max_rate_total, compiled=False)
+        k, err = _result(dyn) if fast else _check_dynamic(traj, config, robot, max_rate_total, compiled=False,
+                                                          coeffs=coeffs)
         if err is None:
             k_sp, err = _spacing(traj, config, ideal, clock_hz, min_spacing_ticks, compiled)
             k = max(k, k_sp)

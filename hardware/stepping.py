@@ -42,8 +42,7 @@ _NO_TIMES, _NO_DIRS = np.zeros(0), np.zeros(0, np.int8)   # no pooled pair: the 
 
 # ----------------------------------------------------------------- ideal steps
 
-_BERN = np.array([[math.comb(k, j) / math.comb(4, j) if j <= k else 0.0 for j in range(5)]
-                  for k in range(5)])
+_BERN = _kernels.BERN        # Bernstein coefficients of a quartic from its power-basis ones (row k)
 
 
 @dataclass(frozen=True)
@@ -125,7 +124,7 @@ def ideal_steps(t_knots: np.ndarray, coeffs: np.ndarray, steps_per_unit: float,
     ``compiled``: solve the crossings in one compiled pass (stepping_kernels) where
     numba is present; False: the numpy route, the reference (equal bit for bit).
     """
-    split = _monotone(t_knots, coeffs, steps_per_unit)
+    split = _monotone(t_knots, coeffs, steps_per_unit, compiled)
     if compiled and _kernels.HAVE_NUMBA:
         return _ideal_compiled(t_knots, split, steps_per_unit, q_knots)
     pc = _pieces(t_knots, split, steps_per_unit, q_knots)
@@ -182,32 +181,59 @@ class _Pieces:
         return int(np.abs(self.cnt).sum())
 
 
-def _monotone(t_knots, coeffs, steps_per_unit):
-    """(cx, h, d, piece, sa, sb): x's coefficients, dx/ds's, and the pieces on which x is monotone."""
+def _monotone(t_knots, coeffs, steps_per_unit, compiled=True):
+    """(cx, h, d, piece, sa, sb): x's coefficients, dx/ds's, and the pieces on which x is monotone.
+
+    A knot interval is monotone when the Bernstein coefficients of dx/ds share one sign (or
+    vanish); the others are split at the real roots of dx/ds in (0, 1) (rare: near reversals).
+    """
     cx = coeffs * steps_per_unit
     h = np.diff(t_knots)
     P = cx.shape[0]
-    d = cx[:, 1:] * np.arange(1, cx.shape[1])            # dx/ds, degree 4
-    bern = d @ _BERN.T
-    scale = np.abs(cx).max(axis=1) + 1.0
-    flat = np.abs(bern).max(axis=1) <= 1e-13 * scale       # constant piece
-    mono = flat | np.all(bern > 0, axis=1) | np.all(bern < 0, axis=1)
+    if compiled and _kernels.HAVE_NUMBA:
+        d, mono = np.empty((P, 5)), np.empty(P, np.bool_)
+        _kernels.monotone(np.ascontiguousarray(cx), d, mono)
+    else:
+        d, mono = _classify(cx)
     if mono.all():
         return cx, h, d, np.arange(P), np.zeros(P), np.ones(P)
-    piece = [np.arange(P)[mono]]
-    sa = [np.zeros(int(mono.sum()))]
-    sb = [np.ones(int(mono.sum()))]
-    for i in np.flatnonzero(~mono):                       # rare: near reversals
+    split = np.flatnonzero(~mono)
+    knots = []
+    for i in split:
         r = np.roots(d[i, ::-1]) if np.any(d[i] != 0) else np.array([])
         r = np.sort(r.real[(np.abs(r.imag) < 1e-12) & (r.real > 0) & (r.real < 1)])
-        knots = np.concatenate(([0.0], r, [1.0]))
-        piece.append(np.full(knots.size - 1, i))
-        sa.append(knots[:-1])
-        sb.append(knots[1:])
-    piece = np.concatenate(piece)
-    sa, sb = np.concatenate(sa), np.concatenate(sb)
-    order = np.lexsort((sa, piece))
-    return cx, h, d, piece[order], sa[order], sb[order]
+        knots.append(np.concatenate(([0.0], r, [1.0])))
+    counts = np.ones(P, np.int64)
+    counts[split] = [k.size - 1 for k in knots]
+    piece = np.repeat(np.arange(P), counts)
+    sa, sb = np.zeros(piece.size), np.ones(piece.size)
+    at = np.cumsum(counts) - counts
+    for i, k in zip(split, knots):                      # in knot order, each split piece's parts in s order
+        sa[at[i]:at[i] + k.size - 1] = k[:-1]
+        sb[at[i]:at[i] + k.size - 1] = k[1:]
+    return cx, h, d, piece, sa, sb
+
+
+def _classify(cx):
+    """(d, mono): dx/ds's coefficients (P, 5) and whether each knot interval is monotone (the reference).
+
+    Written as explicit sums in a fixed order (not d @ B: BLAS may sum otherwise), so that the
+    kernel's `stepping_kernels.monotone` gives the same classification bit for bit.
+    """
+    d = cx[:, 1:] * np.arange(1, cx.shape[1])            # dx/ds, degree 4
+    scale = np.abs(cx).max(axis=1) + 1.0
+    pos = np.ones(cx.shape[0], bool)
+    neg = np.ones(cx.shape[0], bool)
+    big = np.zeros(cx.shape[0])
+    for k in range(5):                                  # Bernstein coefficient k of dx/ds
+        b = d[:, 0] * _BERN[k, 0]
+        for j in range(1, k + 1):
+            b = b + d[:, j] * _BERN[k, j]
+        pos &= b > 0
+        neg &= b < 0
+        big = np.maximum(big, np.abs(b))
+    flat = big <= 1e-13 * scale                         # constant piece
+    return d, flat | pos | neg
 
 
 def _pieces(t_knots, split, steps_per_unit, q_knots) -> _Pieces:
@@ -409,7 +435,7 @@ def _initial_chunks(T, early_ticks, run_start, run_end, gain):
         from scipy.ndimage import maximum_filter1d
         d3 = maximum_filter1d(d3, size=33)
     with np.errstate(divide="ignore"):
-        n_est = np.clip(gain * np.cbrt(early_ticks / np.maximum(d3, 1e-300)), 1.0, MAX_COUNT)
+        n_est = np.clip(gain * cube_root(early_ticks / np.maximum(d3, 1e-300)), 1.0, MAX_COUNT)
     W = np.cumsum(1.0 / n_est)
     cut = np.flatnonzero(np.diff(np.floor(W))) + 1
     starts = np.zeros(K + 1, bool)
@@ -424,6 +450,21 @@ def _initial_chunks(T, early_ticks, run_start, run_end, gain):
         extra = [np.arange(b[j] + MAX_COUNT, e[j], MAX_COUNT) for j in long]
         b = np.sort(np.concatenate([b] + extra))
     return b
+
+
+def cube_root(x: np.ndarray) -> np.ndarray:
+    """x^(1/3) of x >= 0 by IEEE arithmetic alone (the chunk estimate; `stepping_kernels.cube_roots`).
+
+    Not np.cbrt: libm's (~25 ns a call) cannot be reproduced bit for bit in compiled code.  x is
+    clipped to [1e-300, 1e300] (the estimate is clipped to [1, MAX_COUNT] anyway); r = x^(-1/3)
+    from a third of the exponent (integer arithmetic on the bits), four Newton steps
+    r ← r (4 − x r³)/3 (no division: they vectorise), then x^(1/3) = x r² (to ~1e-15).
+    """
+    x = np.clip(x, 1e-300, 1e300)
+    r = (_kernels.CBRT_MAGIC - x.view(np.int64) // 3).view(np.float64)
+    for _ in range(4):
+        r = r * (4.0 - x * r * r * r) * (1.0 / 3.0)
+    return x * r * r
 
 
 def compress_axis(axis: int, ideal_ticks: np.ndarray, dirs: np.ndarray, early_ticks: float,
@@ -535,10 +576,10 @@ def _compress_compiled(axis, src, dirs, early_ticks, min_spacing, frac_bits, mer
     dr = np.ascontiguousarray(dirs, dtype=np.int8)
     K = src[0].size
     E = float(early_ticks)
-    run_end, ratio = POOL.scratch("run_end", K, np.int64), POOL.scratch("ratio", K)   # this thread's
-    nr = _kernels.chunk_levels(src, E, run_end, ratio)
-    with np.errstate(divide="ignore"):             # numpy's cube root: the reference's chunks on any CPU
-        root = np.cbrt(ratio[:nr], out=POOL.scratch("root", nr))
+    run_end, ratio, root = (POOL.scratch("run_end", K, np.int64), POOL.scratch("ratio", K),
+                            POOL.scratch("root", K))     # this thread's
+    nr = _kernels.chunk_levels(src, E, run_end, ratio, root)
+    root = root[:nr]
     for cap in (min(K, K // 16 + 256), K):        # room for the usual number of segments, else for K
         segs = np.empty((4, cap), np.int64)
         code, ns = _kernels.compress(src, dr, E, int(min_spacing), int(frac_bits), (run_end, root),

@@ -24,6 +24,8 @@ from .protocol import MAX_ADD, MAX_COUNT, MAX_INTERVAL
 
 FILTER_HALF = 16           # the chunk estimate's running maximum spans 33 steps (stepping._initial_chunks)
 OK, SPACING, FULL = 0, 1, 2   # compress kernel outcomes (FULL: more segments than ``segs`` holds)
+BERN = np.array([[math.comb(k, j) / math.comb(4, j) if j <= k else 0.0 for j in range(5)] for k in range(5)])
+CBRT_MAGIC = 0x553F000000000000   # bits of a double x: this − bits // 3 ≈ the bits of x^(-1/3) (within 7.5 %)
 
 
 # ----------------------------------------------------------------- ideal steps
@@ -71,6 +73,28 @@ def _arg_extreme(x, sign):
         if v != v or sign * v < sign * best:
             best, at = v, k
     return at
+
+
+@njit(cache=True, nogil=True)
+def monotone(cx, d, mono):
+    """`stepping._classify` of every knot interval: d (P, 5) ← dx/ds's coefficients, mono (P,) ← monotone."""
+    bern = np.empty(5)
+    for p in range(cx.shape[0]):
+        scale = 0.0
+        for j in range(6):
+            scale = max(scale, abs(cx[p, j]))
+        scale += 1.0
+        for j in range(5):
+            d[p, j] = cx[p, j + 1] * float(j + 1)
+        pos, neg, big = True, True, 0.0
+        for k in range(5):
+            b = d[p, 0] * BERN[k, 0]
+            for j in range(1, k + 1):
+                b = b + d[p, j] * BERN[k, j]
+            pos &= b > 0
+            neg &= b < 0
+            big = max(big, abs(b))
+        mono[p] = big <= 1e-13 * scale or pos or neg
 
 
 @njit(cache=True, nogil=True)
@@ -376,19 +400,39 @@ def _block(T, q, last_d3, tk, vals, pre, suf):
 
 
 @njit(cache=True, nogil=True)
-def chunk_levels(T, early_ticks, run_end, ratio):
+def cube_roots(x, root, n):
+    """root[:n] ← `stepping.cube_root`(x[:n]), the same operations (x[:n] is clipped in place).
+
+    Straight loops without a division (no call, no early exit), so that they vectorise.
+    """
+    xb, rb = x.view(np.int64), root.view(np.int64)
+    for k in range(n):
+        x[k] = min(max(x[k], 1e-300), 1e300)
+        rb[k] = CBRT_MAGIC - xb[k] // 3
+    for k in range(n):                              # the four Newton steps written out
+        r, c = root[k], x[k]
+        r = r * (4.0 - c * r * r * r) * (1.0 / 3.0)
+        r = r * (4.0 - c * r * r * r) * (1.0 / 3.0)
+        r = r * (4.0 - c * r * r * r) * (1.0 / 3.0)
+        r = r * (4.0 - c * r * r * r) * (1.0 / 3.0)
+        root[k] = c * r * r
+
+
+@njit(cache=True, nogil=True)
+def chunk_levels(T, early_ticks, run_end, ratio, root):
     """Runs of equal values of the filtered third difference d3m of the ideal ticks (`_initial_chunks`).
 
     d3m[i] = max |d3| over [i-16, i+16] clipped to the array (scipy's reflect mode,
     for a maximum), inf for fewer than four steps: van Herk / Gil-Werman blocks of 33
-    (no array of K values).  Writes each run's end (exclusive) to ``run_end`` and
-    E / max(d3m, 1e-300) to ``ratio``; returns the number of runs.  (The cube root of
-    ``ratio`` is numpy's, so that the chunk estimate is bit for bit the reference's.)
+    (no array of K values).  Writes each run's end (exclusive) to ``run_end``,
+    E / max(d3m, 1e-300) to ``ratio`` and its cube root (`cube_roots`) to ``root``; returns
+    the number of runs.
     """
     K = T[0].size
     if K < 4:
         run_end[0] = K
         ratio[0] = early_ticks / max(np.inf, 1e-300)
+        cube_roots(ratio, root, 1)
         return 1
     w = 2 * FILTER_HALF + 1
     vals, pre, suf = np.empty(w), np.empty(w), np.empty(w)
@@ -418,6 +462,7 @@ def chunk_levels(T, early_ticks, run_end, ratio):
         suf, suf2 = suf2, suf
         q += 1
     run_end[nr - 1] = K
+    cube_roots(ratio, root, nr)
     return nr
 
 
@@ -461,14 +506,18 @@ def _fit_mid(T, E, b, e, start_anchor, min_spacing, F):
     a0 = anchor << F
     if ((a0 + n * I + A * ((n * (n - 1)) >> 1)) >> F) != c_last:
         return False, I, A
-    prev = anchor
-    for m in range(1, n + 1):
-        k = b + m - 1
-        ex = (a0 + m * I + A * ((m * (m - 1)) >> 1)) >> F
-        lo, hi = _window(T, k, E)
-        if ex < lo or ex > hi:
-            return False, I, A
-        if ex - prev < min_spacing and k != 0:
+    # step m's tick (a0 + m I + A m(m-1)/2) >> F by exact integer sums (y += d, d += A), and the
+    # window test on the float tick t: an integer ex is in [ceil(t - E), floor(t)] iff t - E <= ex <= t
+    v, t0, f = T
+    y, dy = a0, I
+    prev = anchor if b > 0 else np.int64(-(1 << 62))    # the move's first step follows the start tick
+    for k in range(b, e):
+        y += dy
+        dy += A
+        ex = y >> F
+        t = (v[k] - t0) * f
+        x = float(ex)
+        if x > t or x < t - E or ex - prev < min_spacing:
             return False, I, A
         prev = ex
     return True, I, A
@@ -596,5 +645,5 @@ def min_gap(times, scale):
     return best, at
 
 
-__all__ = ["HAVE_NUMBA", "ideal", "crossings", "newton", "chunk_levels", "compress", "step_ticks", "min_gap", "OK",
-           "SPACING", "FULL"]
+__all__ = ["HAVE_NUMBA", "monotone", "ideal", "crossings", "newton", "cube_roots", "chunk_levels", "compress",
+           "step_ticks", "min_gap", "OK", "SPACING", "FULL", "BERN", "CBRT_MAGIC"]

@@ -178,3 +178,34 @@ def test_without_numba_the_numpy_route_plans_the_same():
     assert r.returncode == 0, r.stderr[-2000:]
     robot, traj = circle_trajectory("3pus")
     assert r.stdout.strip() == digest(plan(traj, config_for("3pus"), clock_hz=CLOCK_HZ, robot=robot))
+
+
+def test_cube_root_kernel_equals_the_reference_and_libm():
+    """The chunk estimate's cube root: the kernel's bit for bit the numpy route's, both ~1 ulp of libm's."""
+    from hardware import stepping_kernels as K
+    from hardware.stepping import cube_root
+    x = np.r_[0.0, 1e-320, 1e-300, 3e-5, 1.0, 8.0, 27.0, 1e300, np.inf,
+              np.exp(np.random.default_rng(3).uniform(-700, 700, 5000))]
+    ref = cube_root(x)
+    xx, got = x.copy(), np.empty_like(x)
+    K.cube_roots(xx, got, x.size)
+    assert np.array_equal(got, ref)
+    clipped = np.clip(x, 1e-300, 1e300)
+    assert np.max(np.abs(ref / np.cbrt(clipped) - 1)) < 4e-15
+    assert ref[5] == 2.0 and ref[6] == 3.0
+
+
+def test_monotone_split_kernel_equals_the_reference():
+    """Which knot intervals are monotone (and dx/ds's coefficients): the kernel's equal the numpy route's,
+    on the fast circles (two split pieces each on the 3PUS) and on flat and sign-changing pieces."""
+    from hardware import stepping_kernels as K
+    from hardware.stepping import _classify
+    _, traj = circle_trajectory("3pus")
+    rng = np.random.default_rng(4)
+    cx = np.concatenate([traj.coefficients()[:, j] * 1e4 for j in range(3)] +
+                        [np.zeros((2, 6)), np.full((1, 6), 1e-18), rng.normal(size=(400, 6))])
+    d_ref, mono_ref = _classify(cx)
+    d, mono = np.empty((cx.shape[0], 5)), np.empty(cx.shape[0], np.bool_)
+    K.monotone(np.ascontiguousarray(cx), d, mono)
+    assert np.array_equal(d, d_ref) and np.array_equal(mono, mono_ref)
+    assert 0 < (~mono).sum() < cx.shape[0] and mono[3000:3003].all()
