@@ -11,7 +11,9 @@ Figures (default axis configuration from the robot's drive; 3PUS with a
 * step-time error, executed (emulator log) minus ideal: max early, max
   late, RMS;
 * planning speed (ideal steps + segments, and with the torque check) as a
-  multiple of real time: median of repeated runs;
+  multiple of real time: the circle's duration over the wall time of one
+  plan (two threads), median of 41 plans, with the middle half of the
+  repeats (a busy machine widens it) and the CPU time over both threads;
 * three turns on a noisy link (1 corrupted byte in 1000 each way).
 
 ``python -m bench.hardware_bench [--out DIR]`` also writes a PNG of the
@@ -59,14 +61,21 @@ def config(name, robot):
 
 
 def time_plan(traj, cfg, robot, reps, compiled=True):
-    """(median, best) wall time of ``plan`` (compiled kernels, or the numpy reference route)."""
+    """Wall and CPU time of ``plan`` (compiled kernels, or the numpy reference route), ``reps`` plans.
+
+    Returns dict(med, q1, q3, best, cpu): the median wall time, its quartiles (the middle half
+    of the repeats: the spread a busy machine leaves), the fastest, and the median CPU time of
+    the process (both threads).  One untimed plan first loads the kernels.
+    """
     plan(traj, cfg, clock_hz=10_000_000, robot=robot, compiled=compiled)    # kernels loaded, not timed
-    ts = []
+    wall, cpu = [], []
     for _ in range(reps):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         plan(traj, cfg, clock_hz=10_000_000, robot=robot, compiled=compiled)
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts), min(ts)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    q1, med, q3 = statistics.quantiles(wall, n=4) if reps >= 4 else (min(wall), statistics.median(wall), max(wall))
+    return dict(med=med, q1=q1, q3=q3, best=min(wall), cpu=statistics.median(cpu))
 
 
 def run_emulated(name, robot, traj, cfg, **emu_kw):
@@ -108,10 +117,11 @@ def baseline_bytes(pl) -> int:
 def report(name, reps, out_dir=None):
     robot, traj = circle(name)
     cfg = config(name, robot)
-    med, best = time_plan(traj, cfg, None, reps)
-    med_tau, _ = time_plan(traj, cfg, robot, max(3, reps // 3))
-    med_ref, _ = time_plan(traj, cfg, None, max(3, reps // 5), compiled=False)
-    med_ref_tau, _ = time_plan(traj, cfg, robot, 3, compiled=False)
+    fast = time_plan(traj, cfg, None, reps)
+    tau = time_plan(traj, cfg, robot, reps)
+    med, best, med_tau = fast["med"], fast["best"], tau["med"]
+    med_ref = time_plan(traj, cfg, None, max(3, reps // 8), compiled=False)["med"]
+    med_ref_tau = time_plan(traj, cfg, robot, 3, compiled=False)["med"]
     rep, pl, logs, errs, rates = run_emulated(name, robot, traj, cfg)
     e = np.concatenate(errs)
     base = baseline_bytes(pl)
@@ -132,8 +142,10 @@ def report(name, reps, out_dir=None):
         f"  peak step rate per axis: {', '.join(f'{r / 1e3:.1f}' for r in rates)} kHz",
         f"  step-time error (executed - ideal): max early {-e.min() * 1e6:.2f} µs, "
         f"max late {e.max() * 1e6:.3f} µs, RMS {np.sqrt(np.mean(e ** 2)) * 1e6:.2f} µs",
-        f"  planning (median of {reps}): {1e3 * med:.1f} ms = {dur / med:.0f}x real time "
-        f"(best {dur / best:.0f}x); with the torque check {1e3 * med_tau:.1f} ms = {dur / med_tau:.0f}x",
+        f"  planning (wall clock, median of {reps}): {1e3 * med:.1f} ms = {dur / med:.0f}x real time "
+        f"(middle half {dur / fast['q3']:.0f}-{dur / fast['q1']:.0f}x, best {dur / best:.0f}x; CPU "
+        f"{1e3 * fast['cpu']:.1f} ms over both threads); with the torque check {1e3 * med_tau:.1f} ms = "
+        f"{dur / med_tau:.0f}x (middle half {dur / tau['q3']:.0f}-{dur / tau['q1']:.0f}x, CPU {1e3 * tau['cpu']:.1f} ms)",
         f"  numpy reference route (same run): {1e3 * med_ref:.1f} ms = {dur / med_ref:.0f}x; with the torque "
         f"check {1e3 * med_ref_tau:.1f} ms = {dur / med_ref_tau:.0f}x",
     ]
@@ -143,7 +155,9 @@ def report(name, reps, out_dir=None):
                                    rms_us=float(np.sqrt(np.mean(e ** 2)) * 1e6), plan_x_rt=dur / med,
                                    plan_tau_x_rt=dur / med_tau, peak_hz=rates, plan_ms=1e3 * med,
                                    plan_tau_ms=1e3 * med_tau, ref_ms=1e3 * med_ref, ref_tau_ms=1e3 * med_ref_tau,
-                                   ref_x_rt=dur / med_ref, ref_tau_x_rt=dur / med_ref_tau)
+                                   ref_x_rt=dur / med_ref, ref_tau_x_rt=dur / med_ref_tau, reps=reps,
+                                   spread=(dur / fast["q3"], dur / fast["q1"]), cpu_ms=1e3 * fast["cpu"],
+                                   tau_spread=(dur / tau["q3"], dur / tau["q1"]), tau_cpu_ms=1e3 * tau["cpu"])
 
 
 def _png(name, logs, errs, out_dir, start_tick):
@@ -175,22 +189,27 @@ def main(argv=None) -> int:
     """Print the figures; ``argv`` defaults to none (so ``python -m bench`` can call main())."""
     ap = argparse.ArgumentParser(prog="python -m bench.hardware_bench")
     ap.add_argument("--out", default=os.environ.get("OUT", "out"), help="directory for the PNGs")
-    ap.add_argument("--reps", type=int, default=15)
+    ap.add_argument("--reps", type=int, default=41, help="timed plans of each kind (the median is reported)")
     args = ap.parse_args([] if argv is None else argv)
     from .results import Report
     print("hardware: PC <-> Main board link (emulated board on a pty, pyserial host)")
-    plan_rep = Report("planning", "Hardware planning speed (fast circles, T = 1 s; wall clock, median)")
+    plan_rep = Report("planning", "Hardware planning speed (fast circles, T = 1 s; circle duration ÷ wall time "
+                                  "of a plan on two threads, median)")
     for name in ("3rus", "3pus"):
         text, fig = report(name, args.reps, args.out)
         print(text)
+        lo, hi = fig["spread"]
         plan_rep.add(f"planning, {name.upper()} fast circle", fig["plan_x_rt"], "× real time", aim=(">=", 100),
                      baseline=f"numpy reference route {fig['ref_x_rt']:.0f}× (same run)",
-                     note=f"{fig['plan_ms']:.1f} ms a plan (reference {fig['ref_ms']:.0f} ms)")
+                     note=f"{fig['plan_ms']:.1f} ms a plan, median of {fig['reps']} (middle half {lo:.0f}–{hi:.0f}×); "
+                          f"CPU {fig['cpu_ms']:.1f} ms over both threads; reference {fig['ref_ms']:.0f} ms")
+        lo, hi = fig["tau_spread"]
         plan_rep.add(f"planning with the torque check, {name.upper()} fast circle", fig["plan_tau_x_rt"],
                      "× real time", aim=(">=", 50),
                      baseline=f"numpy reference route {fig['ref_tau_x_rt']:.0f}×; without the check "
                               f"{fig['plan_x_rt']:.0f}× (same run)",
-                     note=f"{fig['plan_tau_ms']:.1f} ms a plan (reference {fig['ref_tau_ms']:.0f} ms)")
+                     note=f"{fig['plan_tau_ms']:.1f} ms a plan, median of {fig['reps']} (middle half "
+                          f"{lo:.0f}–{hi:.0f}×); CPU {fig['tau_cpu_ms']:.1f} ms; reference {fig['ref_tau_ms']:.0f} ms")
     plan_rep.save()
     return 0
 
