@@ -51,7 +51,8 @@ def workspace():
             np.zeros((2, 3)), np.zeros((8, 3)),                         # ȧ, ḃ; the RK4 stage vectors
             np.zeros((3, 3)), np.zeros(3),                              # s M̄ and the right-hand side of (4.12)
             np.zeros(3), np.zeros((2, 3)),                              # C̄ q̇; sin b_i, cos b_i
-            np.zeros(3))                                                # Ġ q̇ of one body
+            np.zeros(3))                                                # (unused since the velocity product
+                                                                        # passes scalars; kept: the indices stay)
 
 
 @njit(cache=True)
@@ -132,25 +133,28 @@ def solve3(M, b, out):
 
 
 @njit(cache=True)
-def _acc_trans(Mb, Cb, gb, m, g, G, dG):
-    """M̄ += m GᵀG, C̄ += m GᵀĠ, ḡ += m g G_z (a translating body; in place)."""
+def _acc_trans(Mb, Cb, gb, m, g, G, dG, r0):
+    """M̄ += m GᵀG, C̄ += m GᵀĠ, ḡ += m g G_z (a translating body; in place); G, Ġ = rows r0..r0+2 of G, dG.
+
+    (Rows of the arrays given, not views of them: a view costs a reference count each time.)
+    """
     for a in range(3):
-        gb[a] += m * g * G[2, a]
+        gb[a] += m * g * G[r0 + 2, a]
         for c in range(3):
             sm, sc = 0.0, 0.0
             for k in range(3):
-                sm += G[k, a] * G[k, c]
-                sc += G[k, a] * dG[k, c]
+                sm += G[r0 + k, a] * G[r0 + k, c]
+                sc += G[r0 + k, a] * dG[r0 + k, c]
             Mb[a, c] += m * sm
             Cb[a, c] += m * sc
 
 
 @njit(cache=True)
 def _acc_point(Mb, Cb, gb, m, g, dB, ddB, dqi, i):
-    """A point moving with joint i only (velocity B' q̇_i): G = B' e_iᵀ, Ġ = B'' q̇_i e_iᵀ."""
-    Mb[i, i] += m * (dB[0] * dB[0] + dB[1] * dB[1] + dB[2] * dB[2])
-    Cb[i, i] += m * (dB[0] * ddB[0] + dB[1] * ddB[1] + dB[2] * ddB[2]) * dqi
-    gb[i] += m * g * dB[2]
+    """A point moving with joint i only (velocity B' q̇_i = row i of dB times q̇_i): G = B' e_iᵀ, Ġ = B'' q̇_i e_iᵀ."""
+    Mb[i, i] += m * (dB[i, 0] * dB[i, 0] + dB[i, 1] * dB[i, 1] + dB[i, 2] * dB[i, 2])
+    Cb[i, i] += m * (dB[i, 0] * ddB[i, 0] + dB[i, 1] * ddB[i, 1] + dB[i, 2] * ddB[i, 2]) * dqi
+    gb[i] += m * g * dB[i, 2]
 
 
 @njit(cache=True)
@@ -333,7 +337,7 @@ def _bodies1(p, dq, da, db, ws):
     dBb, ddBb, ua, ub, uaa, uab, ubb = ws[W_DBB], ws[W_DDBB], ws[W_UA], ws[W_UB], ws[W_UAA], ws[W_UAB], ws[W_UBB]
     I2 = p[kc.I2_AT:kc.I2_AT + 9].reshape(3, 3)
     for i in range(3):
-        _acc_point(Mb, Cb, gb, m1, g, ws[W_DCA][i], ws[W_DDCA][i], dq[i], i)
+        _acc_point(Mb, Cb, gb, m1, g, ws[W_DCA], ws[W_DDCA], dq[i], i)
         Mb[i, i] += p[kc.SPIN]                 # actuator spin about its joint axis (ω = q̇ e)
         # the rod's CoM: the Jacobian columns are sparse, so G = J R and Ġ = J̇ R + J Ṙ written out
         for k in range(3):
@@ -343,7 +347,7 @@ def _bodies1(p, dq, da, db, ws):
                             + hL * ((uaa[i, k] * da[i] + uab[i, k] * db[i]) * Rm[3 + i, j]
                                     + (uab[i, k] * da[i] + ubb[i, k] * db[i]) * Rm[6 + i, j]
                                     + ua[i, k] * dR[3 + i, j] + ub[i, k] * dR[6 + i, j]))
-        _acc_trans(Mb, Cb, gb, m2, g, G, dG)
+        _acc_trans(Mb, Cb, gb, m2, g, G, dG, 0)
         sb, cb = ws[W_SCB][0, i], ws[W_SCB][1, i]
         for j in range(3):
             G[0, j] = sb * Rm[3 + i, j]
@@ -353,54 +357,99 @@ def _bodies1(p, dq, da, db, ws):
             dG[1, j] = -sb * db[i] * Rm[3 + i, j] + cb * dR[3 + i, j]
             dG[2, j] = dR[6 + i, j]
         _acc_rot(Mb, Cb, I2, G, dG, dq)
-    _acc_trans(Mb, Cb, gb, mp, g, Rm[9:12], dR[9:12])
+    _acc_trans(Mb, Cb, gb, mp, g, Rm, dR, 9)
 
 
 @njit(cache=True, inline="always")
 def _velocity_product1(p, dq, da, db, ws):
-    """M̄, ḡ and C̄ q̇ of model 1 without Ṙ: s̈₀ = −Φ_z⁻¹ Φ̇_s ṡ, then per body m Gᵀ(Ġ q̇) and the Euler term."""
+    """M̄, ḡ and C̄ q̇ of model 1 without Ṙ: s̈₀ = −Φ_z⁻¹ Φ̇_s ṡ, then per body m Gᵀ(Ġ q̇) and the Euler term.
+
+    Each body's G (by columns) and Ġ q̇ are scalars passed on, not arrays: no array views or stores
+    in the loop (each view costs a reference count; the values are the same).
+    """
     L, m1, m2, mp, g, hL = p[kc.L2], p[kc.M1], p[kc.M2], p[kc.MP], p[kc.GRAV], 0.5 * p[kc.L2]
-    Mb, gb, hv, Rm, X, G = ws[W_MB], ws[W_GB], ws[W_H], ws[W_RM], ws[W_X], ws[W_G]
+    Mb, gb, hv, Rm, X = ws[W_MB], ws[W_GB], ws[W_H], ws[W_RM], ws[W_X]
     dBb, ddBb, ua, ub, uaa, uab, ubb = ws[W_DBB], ws[W_DDBB], ws[W_UA], ws[W_UB], ws[W_UAA], ws[W_UAB], ws[W_UBB]
+    dca, ddca, scb = ws[W_DCA], ws[W_DDCA], ws[W_SCB]
     for i in range(3):                      # Φ̇_s ṡ, leg i rows x, y, z (its columns q_i, a_i, b_i)
         for k in range(3):
             X[3 * i + k, 0] = (ddBb[i, k] * dq[i] * dq[i] + L * (uaa[i, k] * da[i] + uab[i, k] * db[i]) * da[i]
                                + L * (uab[i, k] * da[i] + ubb[i, k] * db[i]) * db[i])
     _rods_solve(p, ws, X, 1)                # column 0: s̈₀ of [a, b, P]
-    I2 = p[kc.I2_AT:kc.I2_AT + 9].reshape(3, 3)
-    v = ws[W_V]                             # (not a fresh array: this runs four times a control tick)
     for i in range(3):
         dda, ddb = X[i, 0], X[3 + i, 0]
-        dca, ddca = ws[W_DCA][i], ws[W_DDCA][i]
-        Mb[i, i] += m1 * (dca[0] * dca[0] + dca[1] * dca[1] + dca[2] * dca[2]) + p[kc.SPIN]
-        hv[i] += m1 * (dca[0] * ddca[0] + dca[1] * ddca[1] + dca[2] * ddca[2]) * dq[i] * dq[i]
-        gb[i] += m1 * g * dca[2]
-        for k in range(3):                  # the rod's CoM B + L2/2 u: G = J R and Ġ q̇ = J̇ ṡ + J s̈₀
-            for j in range(3):
-                G[k, j] = dBb[i, k] * Rm[i, j] + hL * (ua[i, k] * Rm[3 + i, j] + ub[i, k] * Rm[6 + i, j])
-            v[k] = (ddBb[i, k] * dq[i] * dq[i]
-                    + hL * ((uaa[i, k] * da[i] + uab[i, k] * db[i]) * da[i]
-                            + (uab[i, k] * da[i] + ubb[i, k] * db[i]) * db[i] + ua[i, k] * dda + ub[i, k] * ddb))
-        _acc_trans_h(Mb, gb, hv, m2, g, G, v)
-        sb, cb = ws[W_SCB][0, i], ws[W_SCB][1, i]
-        for j in range(3):                  # the rod's body-frame ω = (ȧ sb, ȧ cb, ḃ)
-            G[0, j] = sb * Rm[3 + i, j]
-            G[1, j] = cb * Rm[3 + i, j]
-            G[2, j] = Rm[6 + i, j]
-        v[0] = cb * db[i] * da[i] + sb * dda
-        v[1] = -sb * db[i] * da[i] + cb * dda
-        v[2] = ddb
-        _acc_rot_h(Mb, hv, I2, G, v, dq)
-    for k in range(3):
-        v[k] = X[6 + k, 0]
-    _acc_trans_h(Mb, gb, hv, mp, g, Rm[9:12], v)
+        Mb[i, i] += m1 * (dca[i, 0] * dca[i, 0] + dca[i, 1] * dca[i, 1] + dca[i, 2] * dca[i, 2]) + p[kc.SPIN]
+        hv[i] += m1 * (dca[i, 0] * ddca[i, 0] + dca[i, 1] * ddca[i, 1] + dca[i, 2] * ddca[i, 2]) * dq[i] * dq[i]
+        gb[i] += m1 * g * dca[i, 2]
+        # the rod's CoM B + L2/2 u: G = J R (column j: _rod_col) and Ġ q̇ = J̇ ṡ + J s̈₀
+        v0 = _rod_acc(ddBb, ua, ub, uaa, uab, ubb, hL, dq, da, db, dda, ddb, i, 0)
+        v1 = _rod_acc(ddBb, ua, ub, uaa, uab, ubb, hL, dq, da, db, dda, ddb, i, 1)
+        v2 = _rod_acc(ddBb, ua, ub, uaa, uab, ubb, hL, dq, da, db, dda, ddb, i, 2)
+        _trans_h(Mb, gb, hv, m2, g, _rod_col(dBb, ua, ub, Rm, hL, i, 0), _rod_col(dBb, ua, ub, Rm, hL, i, 1),
+                 _rod_col(dBb, ua, ub, Rm, hL, i, 2), (v0, v1, v2))
+        sb, cb = scb[0, i], scb[1, i]       # the rod's body-frame ω = (ȧ sb, ȧ cb, ḃ)
+        _rot_h(Mb, hv, p, kc.I2_AT, (sb * Rm[3 + i, 0], cb * Rm[3 + i, 0], Rm[6 + i, 0]),
+               (sb * Rm[3 + i, 1], cb * Rm[3 + i, 1], Rm[6 + i, 1]), (sb * Rm[3 + i, 2], cb * Rm[3 + i, 2], Rm[6 + i, 2]),
+               (cb * db[i] * da[i] + sb * dda, -sb * db[i] * da[i] + cb * dda, ddb), dq)
+    _trans_h(Mb, gb, hv, mp, g, (Rm[9, 0], Rm[10, 0], Rm[11, 0]), (Rm[9, 1], Rm[10, 1], Rm[11, 1]),
+             (Rm[9, 2], Rm[10, 2], Rm[11, 2]), (X[6, 0], X[7, 0], X[8, 0]))
 
 
 @njit(cache=True, inline="always")
-def _cols(G):
-    """The columns of a 3×3 G as tuples (read once: the sums below then run on registers, not on
-    arrays the compiler must assume the stores to M̄ may change)."""
-    return (G[0, 0], G[1, 0], G[2, 0]), (G[0, 1], G[1, 1], G[2, 1]), (G[0, 2], G[1, 2], G[2, 2])
+def _rod_col(dBb, ua, ub, Rm, hL, i, j):
+    """Column j of the rod CoM's G = J R of leg i (as _bodies1's G[:, j])."""
+    return (dBb[i, 0] * Rm[i, j] + hL * (ua[i, 0] * Rm[3 + i, j] + ub[i, 0] * Rm[6 + i, j]),
+            dBb[i, 1] * Rm[i, j] + hL * (ua[i, 1] * Rm[3 + i, j] + ub[i, 1] * Rm[6 + i, j]),
+            dBb[i, 2] * Rm[i, j] + hL * (ua[i, 2] * Rm[3 + i, j] + ub[i, 2] * Rm[6 + i, j]))
+
+
+@njit(cache=True, inline="always")
+def _rod_acc(ddBb, ua, ub, uaa, uab, ubb, hL, dq, da, db, dda, ddb, i, k):
+    """Component k of the rod CoM's Ġ q̇ = J̇ ṡ + J s̈₀ of leg i."""
+    return (ddBb[i, k] * dq[i] * dq[i]
+            + hL * ((uaa[i, k] * da[i] + uab[i, k] * db[i]) * da[i]
+                    + (uab[i, k] * da[i] + ubb[i, k] * db[i]) * db[i] + ua[i, k] * dda + ub[i, k] * ddb))
+
+
+@njit(cache=True, inline="always")
+def _trans_h(Mb, gb, hv, m, g, x0, x1, x2, vv):
+    """M̄ += m GᵀG, C̄ q̇ += m Gᵀ v, ḡ += m g G_z of a translating body with G's columns x0, x1, x2 (v = Ġ q̇)."""
+    gb[0] += m * g * x0[2]
+    gb[1] += m * g * x1[2]
+    gb[2] += m * g * x2[2]
+    hv[0] += m * _dot(x0, vv)
+    hv[1] += m * _dot(x1, vv)
+    hv[2] += m * _dot(x2, vv)
+    _add_sym(Mb, m * _dot(x0, x0), m * _dot(x0, x1), m * _dot(x0, x2), m * _dot(x1, x1), m * _dot(x1, x2),
+             m * _dot(x2, x2))
+
+
+@njit(cache=True, inline="always")
+def _rot_h(Mb, hv, p, o, x0, x1, x2, aa, dq):
+    """M̄ += GᵀIG, C̄ q̇ += Gᵀ(I α₀ + ω × Iω), ω = G q̇, α₀ = Ġ q̇ (body frame; I = p[o:o+9] row-major, G by columns)."""
+    w0 = x0[0] * dq[0] + x1[0] * dq[1] + x2[0] * dq[2]
+    w1 = x0[1] * dq[0] + x1[1] * dq[1] + x2[1] * dq[2]
+    w2 = x0[2] * dq[0] + x1[2] * dq[1] + x2[2] * dq[2]
+    r0, r1, r2 = (p[o], p[o + 1], p[o + 2]), (p[o + 3], p[o + 4], p[o + 5]), (p[o + 6], p[o + 7], p[o + 8])
+    v0 = r0[0] * w0 + r0[1] * w1 + r0[2] * w2
+    v1 = r1[0] * w0 + r1[1] * w1 + r1[2] * w2
+    v2 = r2[0] * w0 + r2[1] * w1 + r2[2] * w2
+    t = (_dot(r0, aa) + (w1 * v2 - w2 * v1), _dot(r1, aa) + (w2 * v0 - w0 * v2), _dot(r2, aa) + (w0 * v1 - w1 * v0))
+    ig0 = (_dot(r0, x0), _dot(r1, x0), _dot(r2, x0))      # I G, column by column
+    ig1 = (_dot(r0, x1), _dot(r1, x1), _dot(r2, x1))
+    ig2 = (_dot(r0, x2), _dot(r1, x2), _dot(r2, x2))
+    hv[0] += _dot(x0, t)
+    hv[1] += _dot(x1, t)
+    hv[2] += _dot(x2, t)
+    Mb[0, 0] += _dot(x0, ig0)
+    Mb[1, 0] += _dot(x1, ig0)
+    Mb[2, 0] += _dot(x2, ig0)
+    Mb[0, 1] += _dot(x0, ig1)
+    Mb[1, 1] += _dot(x1, ig1)
+    Mb[2, 1] += _dot(x2, ig1)
+    Mb[0, 2] += _dot(x0, ig2)
+    Mb[1, 2] += _dot(x1, ig2)
+    Mb[2, 2] += _dot(x2, ig2)
 
 
 @njit(cache=True, inline="always")
@@ -420,46 +469,6 @@ def _add_sym(Mb, i00, i01, i02, i11, i12, i22):
     Mb[2, 0] += i02
     Mb[2, 1] += i12
     Mb[2, 2] += i22
-
-
-@njit(cache=True)
-def _acc_trans_h(Mb, gb, hv, m, g, G, v):
-    """M̄ += m GᵀG, C̄ q̇ += m Gᵀ v (v = Ġ q̇), ḡ += m g G_z (a translating body; in place)."""
-    x0, x1, x2 = _cols(G)
-    vv = (v[0], v[1], v[2])
-    gb[0] += m * g * x0[2]
-    gb[1] += m * g * x1[2]
-    gb[2] += m * g * x2[2]
-    hv[0] += m * _dot(x0, vv)
-    hv[1] += m * _dot(x1, vv)
-    hv[2] += m * _dot(x2, vv)
-    _add_sym(Mb, m * _dot(x0, x0), m * _dot(x0, x1), m * _dot(x0, x2), m * _dot(x1, x1), m * _dot(x1, x2),
-             m * _dot(x2, x2))
-
-
-@njit(cache=True)
-def _acc_rot_h(Mb, hv, I, G, al, dq):
-    """M̄ += GᵀIG, C̄ q̇ += Gᵀ(I α₀ + ω × Iω) with ω = G q̇, α₀ = Ġ q̇ (body frame, in place)."""
-    w0, w1, w2, v0, v1, v2 = _spin(I, G, dq)
-    r0, r1, r2 = (I[0, 0], I[0, 1], I[0, 2]), (I[1, 0], I[1, 1], I[1, 2]), (I[2, 0], I[2, 1], I[2, 2])
-    aa = (al[0], al[1], al[2])
-    t = (_dot(r0, aa) + (w1 * v2 - w2 * v1), _dot(r1, aa) + (w2 * v0 - w0 * v2), _dot(r2, aa) + (w0 * v1 - w1 * v0))
-    x0, x1, x2 = _cols(G)
-    ig0 = (_dot(r0, x0), _dot(r1, x0), _dot(r2, x0))      # I G, column by column
-    ig1 = (_dot(r0, x1), _dot(r1, x1), _dot(r2, x1))
-    ig2 = (_dot(r0, x2), _dot(r1, x2), _dot(r2, x2))
-    hv[0] += _dot(x0, t)
-    hv[1] += _dot(x1, t)
-    hv[2] += _dot(x2, t)
-    Mb[0, 0] += _dot(x0, ig0)
-    Mb[1, 0] += _dot(x1, ig0)
-    Mb[2, 0] += _dot(x2, ig0)
-    Mb[0, 1] += _dot(x0, ig1)
-    Mb[1, 1] += _dot(x1, ig1)
-    Mb[2, 1] += _dot(x2, ig1)
-    Mb[0, 2] += _dot(x0, ig2)
-    Mb[1, 2] += _dot(x1, ig2)
-    Mb[2, 2] += _dot(x2, ig2)
 
 
 @njit(cache=True, inline="always")
@@ -501,10 +510,10 @@ def _model2(p, dq, ws):
     m1, m2, mp, g = p[kc.M1], p[kc.M2], p[kc.MP], p[kc.GRAV]
     Mb, Cb, gb = ws[W_MB], ws[W_CB], ws[W_GB]
     for i in range(3):                      # actuators, the rods' B-end halves; the platform with the D halves
-        _acc_point(Mb, Cb, gb, m1, g, ws[W_DCA][i], ws[W_DDCA][i], dq[i], i)
-        _acc_point(Mb, Cb, gb, 0.5 * m2, g, dBb[i], ddBb[i], dq[i], i)
+        _acc_point(Mb, Cb, gb, m1, g, ws[W_DCA], ws[W_DDCA], dq[i], i)
+        _acc_point(Mb, Cb, gb, 0.5 * m2, g, dBb, ddBb, dq[i], i)
         Mb[i, i] += p[kc.SPIN]
-    _acc_trans(Mb, Cb, gb, mp + 1.5 * m2, g, Rm[3:6], dR[3:6])
+    _acc_trans(Mb, Cb, gb, mp + 1.5 * m2, g, Rm, dR, 3)
     return True
 
 
