@@ -115,6 +115,7 @@ class ControllerNode(Node):
     def __init__(self, node_name: str = NAME, **kwargs):
         super().__init__(node_name, **kwargs)
         self.cfg: ControllerConfig | None = None
+        self._destroyed = False
         self._state_names = None         # the joint_states layout last seen, and its indices
         self._state_idx = None
         self._cmd = cdr.Float64ArrayWriter(3)
@@ -152,10 +153,18 @@ class ControllerNode(Node):
                                  event_callbacks=hot_sub_events(), raw=True)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory,
                                  subscription_qos())
+        # the node clock is read per state: system time directly unless use_sim_time is set
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- configuration ----------------------------------------------------------
+    def _on_parameters_set(self, parameters) -> None:
+        for prm in parameters:
+            if prm.name == "use_sim_time":
+                self._sim_time = bool(prm.value)
+
     def _apply(self, cfg: ControllerConfig) -> None:
         changed_robot = self.cfg is not None and cfg.desc != self.cfg.desc
         self.cfg = cfg
@@ -266,7 +275,7 @@ class ControllerNode(Node):
             vel = float_array(velocity, n, "velocity")
             q, dq = pos[idx], vel[idx]
             t_ns = int(sec) * NS_PER_S + int(nsec)
-            if t_ns == 0 and self._t0_ns is None and not self.get_parameter("use_sim_time").value:
+            if t_ns == 0 and self._t0_ns is None and not self._sim_time:
                 raise MessageError("header.stamp", "is zero (unset); if a simulator publishes /clock "
                                    "(clock:=sim), run this node with -p use_sim_time:=true", "stamp")
             now_ns = self._clock_ns()
@@ -288,10 +297,10 @@ class ControllerNode(Node):
         self._answer()
 
     def _clock_ns(self) -> int:
-        """The node clock now (system time read directly unless ROS time is active: rclpy's
-        clock.now() builds a Time object on every call)."""
-        clock = self.get_clock()
-        return clock.now().nanoseconds if clock.ros_time_is_active else time.time_ns()
+        """The node clock now: system time read directly unless use_sim_time is set (rclpy's
+        clock.now() builds a Time object on every call; asking the clock whether ROS time is
+        active costs as much)."""
+        return self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
 
     def _answer(self) -> None:
         t_ns, q, dq = self._pending
@@ -317,8 +326,34 @@ class ControllerNode(Node):
         self.cycles += 1
         # written as CDR bytes (``cdr``: no message objects per cycle)
         self.effort_pub.publish(self._cmd.bytes(tau))  # first: the plant waits for it, observers do not
+        self._after_command(self._publish_error, t_ns, q, qd, dq, dqd, tau)
+
+    def _after_command(self, fn, *args) -> None:
+        """Run ``fn(*args)`` once the executor has dispatched what the command triggered.
+
+        In one process the plant's subscription runs in this thread, after this callback
+        returns: what this node still did here (the tracking error: ~30 µs to build and
+        publish) delayed the plant by as much.  As an executor task it runs after the
+        callbacks already queued (rclpy's EventsExecutor keeps arrival order; a wait-set
+        executor runs it at its next spin).  At once on a sim clock (a lock step loses no
+        time there, and a task costs ~20 µs) or without an executor (a callback called
+        directly).
+        """
+        ex = self.executor
+        if ex is None or self._sim_time:
+            fn(*args)
+        else:
+            ex.create_task(fn, *args)
+
+    def _publish_error(self, t_ns: int, q, qd, dq, dqd, tau) -> None:
+        if self._destroyed:
+            return                       # the task outlived the node (removed and destroyed)
         sec, nsec = divmod(t_ns, NS_PER_S)
         self.error_pub.publish(self._err.bytes(sec, nsec, q - qd, dq - dqd, tau))
+
+    def destroy_node(self):
+        self._destroyed = True
+        return super().destroy_node()
 
     def _publish_diagnostics(self) -> None:
         mode = self.mode

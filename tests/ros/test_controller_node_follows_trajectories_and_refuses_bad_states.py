@@ -113,6 +113,25 @@ def test_without_a_trajectory_it_holds_the_position_it_found(spinner, rig):
     assert np.all(np.abs(tau) > 0.5)
 
 
+def test_the_tracking_error_goes_out_after_the_command_and_not_from_a_destroyed_node(spinner, rig):
+    # on the wall clock the error is an executor task (the plant's callback runs first in one
+    # process); a task still queued when its node is destroyed publishes nothing and raises nothing
+    node, traj, states, efforts, errors = rig()
+    q0 = inverse_kinematics(load_robot("3rus"), np.array([0.05, 0.0, -0.7])).q
+    now = node.get_clock().now().nanoseconds
+    node._on_state(_state(now, q0, np.zeros(3)))          # as the executor calls it
+    assert len(spinner.executor._tasks) == 1              # the command is out, the error queued
+    spinner.until(lambda: efforts and errors, 5.0, "the command and its tracking error")
+    assert np.array_equal(errors[0].effort, efforts[0].data)
+    node._on_state(_state(now + MS, q0, np.zeros(3)))
+    spinner.executor.remove_node(node)
+    spinner.nodes.remove(node)
+    node.destroy_node()
+    spinner.until(lambda: len(efforts) == 2, 5.0, "the second command")
+    spinner.spin_for(0.3)                                  # runs the orphaned task
+    assert len(errors) == 1 and not spinner.executor._tasks
+
+
 def test_without_hold_it_waits_and_answers_when_the_trajectory_arrives(spinner, rig):
     node, traj, states, efforts, _ = rig(hold_without_trajectory=False)
     desc, t, ik = _circle_joints()
