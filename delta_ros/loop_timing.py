@@ -31,8 +31,11 @@ class LoopAccounting:
     milliseconds, i.e. missed cycles, once a second).
     """
 
-    def __init__(self, settle_s: float = 0.2):
+    def __init__(self, settle_s: float = 0.2, recent: int = 5000):
+        import numpy as np
         self.settle_s = settle_s
+        self._recent = np.zeros(recent)  # the last latencies, a ring (diagnostics' percentiles)
+        self._n_latencies = 0
         self._pub = {}           # state stamp -> wall time published
         self._recv = {}          # command values -> wall times received (a held robot repeats them)
         self._ident = {}         # command values -> stamps of the states they answer
@@ -71,8 +74,24 @@ class LoopAccounting:
         after = [w for w in self._recv.get(values, ()) if w >= pub]
         if after:
             self._paired.add(stamp)
-            self.latencies_s.append(min(after) - pub)
+            lat = min(after) - pub
+            self.latencies_s.append(lat)
             self.latency_stamps.append(stamp)
+            self._recent[self._n_latencies % len(self._recent)] = lat
+            self._n_latencies += 1
+
+    def recent_percentiles(self, qs) -> list | None:
+        """Percentiles ``qs`` (0–100, numpy's linear method) of the last ``recent`` latencies, s
+        (None before the first).  A 1 Hz diagnostics round in the loop's thread must not take a
+        millisecond: no list → array copy, one partition."""
+        import numpy as np
+        n = min(self._n_latencies, len(self._recent))
+        if not n:
+            return None
+        pos = [(n - 1) * q / 100.0 for q in qs]
+        kth = sorted({k for h in pos for k in (int(h), min(int(h) + 1, n - 1))})
+        a = np.partition(self._recent[:n], kth)
+        return [float(a[int(h)] + (h - int(h)) * (a[min(int(h) + 1, n - 1)] - a[int(h)])) for h in pos]
 
     def step_applied(self, stamp_ns: int, values: tuple | None, wall: float) -> None:
         self._steps.append((stamp_ns, values, wall))

@@ -266,8 +266,8 @@ class SimulatorNode(Node):
 
     def _flush_pose(self) -> None:
         if self._pose_pending is not None:
-            pose, self._pose_pending = self._pose_pending, None
-            self.pose_pub.publish(pose)
+            (sec, nsec, x, y, z), self._pose_pending = self._pose_pending, None
+            self.pose_pub.publish(self._pose.bytes(sec, nsec, x, y, z))
 
     def stop(self) -> None:
         self._flush_pose()
@@ -345,7 +345,10 @@ class SimulatorNode(Node):
             self._tau_values = tuple(tau.tolist())
             self.timing.command_received(self._tau_values, time.perf_counter())
             self._got_command = True
+            # the rest of the cycle's work, now that the loop waits for the next tick
             self._flush_pose()
+            if self.commands % 16 == 0:     # a little at a time, not one long pause a second
+                self.timing.settle(time.perf_counter())
             return
         if self.done:
             return                      # the answer to the final state: nothing to step
@@ -442,9 +445,7 @@ class SimulatorNode(Node):
                 self.overrun_steps += 1
             if self.cfg.duration_ns and self.k * self.cfg.period_ns >= self.cfg.duration_ns:
                 break
-        self._publish()
-        if self.k % 16 == 0:            # a little at a time, not one long pause per diagnostics round
-            self.timing.settle(now)
+        self._publish()        # the last thing of a tick: the controller's answer runs next
 
     def _brake_if_silent(self, now: float) -> None:
         """Wall clock: brakes on when the commands stopped (the last one held no longer)."""
@@ -488,13 +489,11 @@ class SimulatorNode(Node):
         self._flush_pose()              # the last state's pose, if its command never came
         self.state_pub.publish(js)
         # the pose only feeds observers: off the controller's critical path, after the state on
-        # the sim clock and, on the wall clock, once the command answering the state is in (the
-        # executor would dispatch the observer's pose before the command)
-        pose = self._pose.bytes(sec, nsec, s[9], s[10], s[11])
-        if cfg.clock == "wall" and not self.done:
-            self._pose_pending = pose
-        else:
-            self.pose_pub.publish(pose)
+        # the sim clock and, on the wall clock, written and sent once the command answering the
+        # state is in (the executor would dispatch the observer's pose before the command)
+        self._pose_pending = (sec, nsec, s[9], s[10], s[11])
+        if cfg.clock != "wall" or self.done:
+            self._flush_pose()
         if cfg.marker_period_s and self._pub_wall - self._last_marker >= cfg.marker_period_s:
             self._last_marker = self._pub_wall
             self.marker_pub.publish(self.markers(q, s[9:12].copy(), time_msg(t)))
@@ -534,8 +533,7 @@ class SimulatorNode(Node):
         level = dg.ERROR if self.last_error else dg.OK
         if self.running:
             self.timing.settle(time.perf_counter())
-        lat = np.asarray(self.latencies_s[-5000:])
-        p50, p99 = np.percentile(lat, (50, 99)) * 1e3 if lat.size else (None, None)
+        pct = self.timing.recent_percentiles((50, 99))     # of the last 5000 latencies
         self.diag_pub.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
             self.get_fully_qualified_name(), level, self.last_error or
             ("done" if self.done else ("stopped" if not self.running else
@@ -544,8 +542,8 @@ class SimulatorNode(Node):
             clock=self.cfg.clock, braked=self.braked, sim_time_s=f"{self.sim_time_s:.6f}", cycles=self.cycles,
             overrun_steps=self.overrun_steps,
             missed_cycles=self.missed, refused=self.refusals.total,
-            latency_p50_ms=f"{p50:.3f}" if lat.size else "",
-            latency_p99_ms=f"{p99:.3f}" if lat.size else "")))
+            latency_p50_ms=f"{1e3 * pct[0]:.3f}" if pct else "",
+            latency_p99_ms=f"{1e3 * pct[1]:.3f}" if pct else "")))
 
 
 def main(args=None) -> int:
