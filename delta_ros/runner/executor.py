@@ -86,6 +86,11 @@ class EventsLoopExecutor:
         while time.perf_counter() < due:
             pass
         self._ticker.tick()
+        # the state just sent: dispatch what it triggers (the controller's answer, the plant's
+        # receipt of it) in the same call, not after a round through the caller's loop
+        nxt = self._ticker.next_tick_at()
+        rest = self.slice_s if nxt is None else nxt - time.perf_counter() - self.tail_s
+        self.ex.spin_until_future_complete(self._never, timeout_sec=min(max(rest, 0.0), self.slice_s))
 
     def shutdown(self) -> None:
         if self.realtime is not None:
