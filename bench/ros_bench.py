@@ -14,11 +14,14 @@ Measured in one run on this machine, each against a baseline of the same run:
   next to how often the machine itself freezes a bare Python busy loop (the
   floor for any wall-clock loop here).
 
-    python -m bench.ros_bench [--wall-seconds 30] [--sim-seconds 2] [--out DIR]
+    python -m bench.ros_bench [--wall-seconds 30] [--sim-seconds 2] [--out DIR] [--only wall]
 
 Writes DIR/ros_bench.json and DIR/ros_bench_latency.png, and its figures (with
 the aims of issue 11) into the section "ros" of ``$BENCH_OUT/results.json``
 (bench.results), which ``python -m bench.render`` puts into docs/benchmarks.md.
+``--only wall`` runs the stall probe and the wall-clock cases alone (a quick
+look at the real-time figures: printed and in DIR/ros_bench.json, not in
+results.json, whose section needs every case).
 The ping-pong baseline runs on rclpy's default SingleThreadedExecutor (the
 one-process pipeline runs on its EventsExecutor, see delta_ros/runner/executor.py;
 a ping-pong on that executor is reported next to it).
@@ -178,6 +181,8 @@ def main(argv=None) -> int:
     p.add_argument("--probe-seconds", type=float, default=10.0)
     p.add_argument("--robot", default="3rus")
     p.add_argument("--out", default=os.environ.get("OUT", "out"))
+    p.add_argument("--only", choices=("wall",), default=None,
+                   help="wall: only the stall probe and the wall-clock cases (not saved to results.json)")
     a = p.parse_args([] if argv is None else argv)
 
     from delta_ros.dds import ensure_loopback
@@ -190,96 +195,22 @@ def main(argv=None) -> int:
         lease = lease_domain("bench")
         domain = lease.domain_id
         os.environ["ROS_DOMAIN_ID"] = str(domain)
-    import numpy as np
     import rclpy
-    from delta_ros.runner import RunOptions, run
 
     out = {"robot": a.robot, "domain": domain}
     print(f"ROS benchmark on domain {domain} (robot {a.robot}); machine load: "
           f"{os.getloadavg()[0]:.2f}", flush=True)
     ctx = _ctx(domain)
     try:
-        print("  ping-pong, one process ...", flush=True)
-        pp1 = _pingpong_nodes(ctx, a.pingpong_seconds, True)
-        print(f"    {pp1:8.0f} round trips/s", flush=True)
-        print("  ping-pong, two processes ...", flush=True)
-        pp2 = _pingpong_nodes(ctx, a.pingpong_seconds, False)
-        print(f"    {pp2:8.0f} round trips/s", flush=True)
-        out.update(pingpong_one_process_hz=pp1, pingpong_two_processes_hz=pp2)
-        from delta_ros.runner.executor import events_executor_class
-        if events_executor_class() is not None:
-            print("  ping-pong, one process, on rclpy's EventsExecutor ...", flush=True)
-            pp1e = _pingpong_nodes(ctx, a.pingpong_seconds, True, events=True)
-            print(f"    {pp1e:8.0f} round trips/s", flush=True)
-            out["pingpong_one_process_events_hz"] = pp1e
-
-        print(f"  core closed loop without ROS ({a.sim_seconds:g} s at 1 kHz) ...", flush=True)
-        core_hz, core = _core_rate(a.robot, a.sim_seconds, 1000.0)
-        print(f"    {core_hz:8.0f} cycles/s", flush=True)
-        out["core_cycles_per_s"] = core_hz
-        for label, procs in (("one process", False), ("child processes", True)):
-            print(f"  sim-clock pipeline, {label} ({a.sim_seconds:g} s at 1 kHz) ...", flush=True)
-            r = run(RunOptions(mode="sim", robot=a.robot, duration_s=a.sim_seconds, processes=procs,
-                               status=False), context=ctx)
-            s = r.summary
-            # the same samples by time (a child-process monitor may miss the first state)
-            k = np.rint(r.t * 1000.0).astype(int)
-            ok = (k >= 0) & (k < len(core.x))
-            gap = float(np.linalg.norm(r.P[ok] - core.x[k[ok]], axis=1).max()) if ok.any() else None
-            # the baseline brackets the pipeline: the ping-pong again right after it, and the
-            # mean of both (on a shared machine the load changes within seconds)
-            again = _pingpong_nodes(ctx, a.pingpong_seconds, not procs)
-            base = 0.5 * ((pp2 if procs else pp1) + again)
-            print(f"    (ping-pong again right after: {again:.0f} round trips/s; baseline {base:.0f})",
-                  flush=True)
-            key = "processes" if procs else "one_process"
-            ros_cost_us = (1.0 / s["loop_rate_hz"] - 1.0 / core_hz) * 1e6
-            out[f"pipeline_{key}"] = dict(cycles_per_s=s["loop_rate_hz"], cycles=s["cycles"],
-                                          pingpong_after_hz=again, baseline_hz=base,
-                                          ratio_to_pingpong=s["loop_rate_hz"] / base,
-                                          ratio_to_core=s["loop_rate_hz"] / core_hz,
-                                          ros_cost_per_cycle_us=ros_cost_us,
-                                          max_platform_error=s["max_platform_error"],
-                                          max_gap_to_core_m=gap)
-            print(f"    {s['loop_rate_hz']:8.0f} cycles/s = {s['loop_rate_hz'] / base:.3f} x ping-pong, "
-                  f"{s['loop_rate_hz'] / core_hz:.3f} x core alone (ROS cost {ros_cost_us:.0f} µs/cycle); "
-                  f"platform error after 1 s {s['max_platform_error']:.3e} m; |ROS − core| "
-                  f"{gap if gap is None else f'{gap:.1e}'} m", flush=True)
-
-        print(f"  machine stall probe (a bare Python busy loop, {a.probe_seconds:g} s) ...", flush=True)
-        probe = stall_probe(a.probe_seconds)
-        out["stall_probe"] = probe
-        print(f"    longest gap {probe['longest_gap_ms']:.1f} ms; periods frozen: "
-              f"{100 * probe['frozen_fraction_500hz']:.2f} % at 500 Hz, "
-              f"{100 * probe['frozen_fraction_1000hz']:.2f} % at 1 kHz (a floor for missed cycles)",
-              flush=True)
-        from delta_ros.runner.executor import RealtimePriority
-        rt = RealtimePriority()          # can this user's wall-clock loop get SCHED_FIFO?
-        out["realtime_priority"] = rt.granted
-        rt.restore()
-        lat = {}
-        for rate in (500.0, 1000.0):
-            print(f"  wall clock {rate:g} Hz for {a.wall_seconds:g} s ...", flush=True)
-            r = run(RunOptions(mode="sim", robot=a.robot, clock="wall", rate_hz=rate,
-                               duration_s=a.wall_seconds, status=False), context=ctx)
-            s = r.summary
-            frac = s["missed_cycles"] / max(1, s["cycles"])
-            out[f"wall_{int(rate)}hz"] = dict(cycles=s["cycles"], missed_cycles=s["missed_cycles"],
-                                              missed_fraction=frac, latency_p50_ms=s["latency_p50_ms"],
-                                              latency_p99_ms=s["latency_p99_ms"],
-                                              achieved_cycles_per_s=s["loop_rate_hz"],
-                                              max_platform_error=s["max_platform_error"],
-                                              wall_time_s=s["wall_time_s"])
-            lat[rate] = r
-            print(f"    missed {s['missed_cycles']}/{s['cycles']} = {100 * frac:.2f} %, latency p50 "
-                  f"{s['latency_p50_ms']:.3f} ms, p99 {s['latency_p99_ms']:.3f} ms, achieved "
-                  f"{s['loop_rate_hz']:.0f} cycles/s, platform error {s['max_platform_error']:.3e} m",
-                  flush=True)
+        if a.only != "wall":
+            _loop_speed(out, a, ctx)
+        _wall_clock(out, a, ctx)
     finally:
         rclpy.try_shutdown(context=ctx)
         if lease is not None:
             lease.release()
-    report(out, a).save()
+    if a.only is None:
+        report(out, a).save()
     d = Path(a.out)
     d.mkdir(parents=True, exist_ok=True)
     (d / "ros_bench.json").write_text(json.dumps(out, indent=2))
@@ -290,6 +221,90 @@ def main(argv=None) -> int:
     except Exception as exc:          # a plot must not lose the figures above
         print(f"  (no plot: {exc})")
     return 0
+
+
+def _loop_speed(out: dict, a, ctx) -> None:
+    """The ping-pong baselines, the core's loop and the sim-clock pipelines (into ``out``)."""
+    import numpy as np
+    from delta_ros.runner import RunOptions, run
+    print("  ping-pong, one process ...", flush=True)
+    pp1 = _pingpong_nodes(ctx, a.pingpong_seconds, True)
+    print(f"    {pp1:8.0f} round trips/s", flush=True)
+    print("  ping-pong, two processes ...", flush=True)
+    pp2 = _pingpong_nodes(ctx, a.pingpong_seconds, False)
+    print(f"    {pp2:8.0f} round trips/s", flush=True)
+    out.update(pingpong_one_process_hz=pp1, pingpong_two_processes_hz=pp2)
+    from delta_ros.runner.executor import events_executor_class
+    if events_executor_class() is not None:
+        print("  ping-pong, one process, on rclpy's EventsExecutor ...", flush=True)
+        pp1e = _pingpong_nodes(ctx, a.pingpong_seconds, True, events=True)
+        print(f"    {pp1e:8.0f} round trips/s", flush=True)
+        out["pingpong_one_process_events_hz"] = pp1e
+
+    print(f"  core closed loop without ROS ({a.sim_seconds:g} s at 1 kHz) ...", flush=True)
+    core_hz, core = _core_rate(a.robot, a.sim_seconds, 1000.0)
+    print(f"    {core_hz:8.0f} cycles/s", flush=True)
+    out["core_cycles_per_s"] = core_hz
+    for label, procs in (("one process", False), ("child processes", True)):
+        print(f"  sim-clock pipeline, {label} ({a.sim_seconds:g} s at 1 kHz) ...", flush=True)
+        r = run(RunOptions(mode="sim", robot=a.robot, duration_s=a.sim_seconds, processes=procs,
+                           status=False), context=ctx)
+        s = r.summary
+        # the same samples by time (a child-process monitor may miss the first state)
+        k = np.rint(r.t * 1000.0).astype(int)
+        ok = (k >= 0) & (k < len(core.x))
+        gap = float(np.linalg.norm(r.P[ok] - core.x[k[ok]], axis=1).max()) if ok.any() else None
+        # the baseline brackets the pipeline: the ping-pong again right after it, and the
+        # mean of both (on a shared machine the load changes within seconds)
+        again = _pingpong_nodes(ctx, a.pingpong_seconds, not procs)
+        base = 0.5 * ((pp2 if procs else pp1) + again)
+        print(f"    (ping-pong again right after: {again:.0f} round trips/s; baseline {base:.0f})",
+              flush=True)
+        key = "processes" if procs else "one_process"
+        ros_cost_us = (1.0 / s["loop_rate_hz"] - 1.0 / core_hz) * 1e6
+        out[f"pipeline_{key}"] = dict(cycles_per_s=s["loop_rate_hz"], cycles=s["cycles"],
+                                      pingpong_after_hz=again, baseline_hz=base,
+                                      ratio_to_pingpong=s["loop_rate_hz"] / base,
+                                      ratio_to_core=s["loop_rate_hz"] / core_hz,
+                                      ros_cost_per_cycle_us=ros_cost_us,
+                                      max_platform_error=s["max_platform_error"],
+                                      max_gap_to_core_m=gap)
+        print(f"    {s['loop_rate_hz']:8.0f} cycles/s = {s['loop_rate_hz'] / base:.3f} x ping-pong, "
+              f"{s['loop_rate_hz'] / core_hz:.3f} x core alone (ROS cost {ros_cost_us:.0f} µs/cycle); "
+              f"platform error after 1 s {s['max_platform_error']:.3e} m; |ROS − core| "
+              f"{gap if gap is None else f'{gap:.1e}'} m", flush=True)
+
+
+def _wall_clock(out: dict, a, ctx) -> None:
+    """The stall probe and the wall-clock runs at 500 Hz and 1 kHz (into ``out``)."""
+    from delta_ros.runner import RunOptions, run
+    print(f"  machine stall probe (a bare Python busy loop, {a.probe_seconds:g} s) ...", flush=True)
+    probe = stall_probe(a.probe_seconds)
+    out["stall_probe"] = probe
+    print(f"    longest gap {probe['longest_gap_ms']:.1f} ms; periods frozen: "
+          f"{100 * probe['frozen_fraction_500hz']:.2f} % at 500 Hz, "
+          f"{100 * probe['frozen_fraction_1000hz']:.2f} % at 1 kHz (a floor for missed cycles)",
+          flush=True)
+    from delta_ros.runner.executor import RealtimePriority
+    rt = RealtimePriority()          # can this user's wall-clock loop get SCHED_FIFO?
+    out["realtime_priority"] = rt.granted
+    rt.restore()
+    for rate in (500.0, 1000.0):
+        print(f"  wall clock {rate:g} Hz for {a.wall_seconds:g} s ...", flush=True)
+        r = run(RunOptions(mode="sim", robot=a.robot, clock="wall", rate_hz=rate,
+                           duration_s=a.wall_seconds, status=False), context=ctx)
+        s = r.summary
+        frac = s["missed_cycles"] / max(1, s["cycles"])
+        out[f"wall_{int(rate)}hz"] = dict(cycles=s["cycles"], missed_cycles=s["missed_cycles"],
+                                          missed_fraction=frac, latency_p50_ms=s["latency_p50_ms"],
+                                          latency_p99_ms=s["latency_p99_ms"],
+                                          achieved_cycles_per_s=s["loop_rate_hz"],
+                                          max_platform_error=s["max_platform_error"],
+                                          wall_time_s=s["wall_time_s"])
+        print(f"    missed {s['missed_cycles']}/{s['cycles']} = {100 * frac:.2f} %, latency p50 "
+              f"{s['latency_p50_ms']:.3f} ms, p99 {s['latency_p99_ms']:.3f} ms, achieved "
+              f"{s['loop_rate_hz']:.0f} cycles/s, platform error {s['max_platform_error']:.3e} m "
+              f"(load {os.getloadavg()[0]:.2f})", flush=True)
 
 
 AIM_SIM_RATIO = 0.5          # sim-clock pipeline ÷ bare ping-pong (issue 11)
