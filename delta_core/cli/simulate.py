@@ -76,6 +76,7 @@ def run(args) -> int:
     from ..compare import reference_path
     from ..control import make_controller
     from ..sim import Plant, simulate
+    from ..sim.limits import joint_limit_excursions
 
     check_loop_args(args)
     desc = load(args)
@@ -85,6 +86,7 @@ def run(args) -> int:
     res = simulate(desc, ctrl, path, args.duration, args.rate, P0=args.start, plant=plant,
                    progress=None if args.json else Bar(f"simulate {args.controller}"))
     summary = res.summary(args.t_from)
+    excursions = joint_limit_excursions(desc, res.t, res.q)
     if args.out:
         data = np.hstack([res.t[:, None], res.q, res.dq, res.qd, res.dqd, res.x, res.xd, res.tau])
         write_columns(args.out, RUN_COLUMNS, data)
@@ -97,7 +99,8 @@ def run(args) -> int:
         out = {k: summary[k] for k in SUMMARY_KEYS}
         out.update(max_tick_torque_change=summary["max_tick_torque_change"], robot=desc.name,
                    controller=args.controller, design_model=args.design_model, gains=str(args.gains),
-                   perturbed=bool(args.perturbed), duration=args.duration, rate=args.rate, t_from=args.t_from)
+                   perturbed=bool(args.perturbed), duration=args.duration, rate=args.rate, t_from=args.t_from,
+                   joint_limit_excursions=[e.as_dict() for e in excursions])
         print(json.dumps(out))
     else:
         unit = effort_unit(desc)
@@ -107,4 +110,7 @@ def run(args) -> int:
         for k in SUMMARY_KEYS:
             u = "s" if k == "wall_time" else (unit if "torque" in k else ("" if "residual" in k else "m / rad or m"))
             print(f"  {k:<26} {summary[k]:.6g} {u}")
+        for e in excursions:
+            print(f"  warning: {e.describe(desc.joint_unit)} (joint_limits {list(desc.joint_limits)}; "
+                  "the plant has no end stops)")
     return 0

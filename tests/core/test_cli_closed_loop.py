@@ -33,6 +33,7 @@ def test_simulate_json_summary_and_csv_agree_with_the_physics(tmp_path):
     # PD on its own design model, exact plant: the text gains reach 1e-4 m (issue 3)
     assert s["max_platform_error"] < 1e-4
     assert s["max_constraint_residual"] < 1e-8
+    assert s["joint_limit_excursions"] == []      # the plant has no end stops: the CLI says when a run leaves the range
     with open(out) as fh:
         header = next(csv.reader(fh))
     assert set(RUN_COLUMNS) <= set(header)
