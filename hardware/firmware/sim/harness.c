@@ -168,6 +168,36 @@ static void ocr_write(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *pa
                 tick_of(axis, avr->cycle), avr->cycle);
 }
 
+/* FOCnA, which simavr 1.6 does not model: in the non-PWM modes a 1 written to
+ * FOCnA (bit 7 of TCCRnC) forces a compare match on the waveform generator —
+ * OCnA set, cleared or toggled as its COMnA bits say — without setting OCFnA
+ * or raising an interrupt (ATmega2560 datasheet, "Force Output Compare").
+ * The firmware ends every STEP pulse this way.  The toggle is simavr's own
+ * (it reads the pin's port latch, which simavr keeps equal to the output). */
+static const struct { avr_io_addr_t tccra, tccrc, port; int bit; char timer; } FOC_AXES[3] = {
+    {0x80, 0x82, 0x25, 5, '1'}, {0x90, 0x92, 0x2E, 3, '3'}, {0xA0, 0xA2, 0x102, 3, '4'}};
+static avr_irq_t *foc_out[3];
+
+static void foc_write(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
+{
+    int k = (int)(intptr_t)param;
+    avr->data[addr] = v & 0x1F;       /* the FOC bits are strobes: they read as 0 */
+    if (!(v & 0x80))
+        return;
+    int com = avr->data[FOC_AXES[k].tccra] >> 6;
+    int pin = (avr->data[FOC_AXES[k].port] >> FOC_AXES[k].bit) & 1;
+    if (com)
+        avr_raise_irq(foc_out[k], AVR_IOPORT_OUTPUT | (com == 1 ? !pin : com == 3));
+}
+
+static void foc_init(avr_t *avr)
+{
+    for (int k = 0; k < 3; k++) {
+        foc_out[k] = avr_io_getirq(avr, AVR_IOCTL_TIMER_GETIRQ(FOC_AXES[k].timer), TIMER_IRQ_OUT_COMP + 0);
+        avr_register_io_write(avr, FOC_AXES[k].tccrc, foc_write, (void *)(intptr_t)k);
+    }
+}
+
 static void uart_out(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     int b = wire_pass(&H.down, (uint8_t)value);
@@ -497,6 +527,7 @@ int main(int argc, char **argv)
         avr_irq_register_notify(irq, pin_changed, (void *)(intptr_t)i);
     }
     H.estop_irq = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('E'), 4);
+    foc_init(avr);
     H.level[PIN_ESTOP] = 1;
     set_estop(0);                    /* released: the pull-up holds it high */
     if (trace_ocr) {

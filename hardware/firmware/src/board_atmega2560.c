@@ -200,55 +200,56 @@ uint8_t board_estop_take(void)
 
 /* ------------------------------------------------------------ steps */
 
-/* Each axis's compare interrupt enters through a two-instruction stub that
- * picks one of two handlers by a bit of GPIOR0 (set while the next edge is an
- * ordinary step inside a fast segment):
- *   fast: the rising edge just happened on the tick in OCRnA + 1.  Program
- *         the falling edge STEP_PULSE_TICKS later, compute the next step
- *         (t += iv, iv += add: 32-bit sums) while the pulse is high, wait for
- *         the falling edge (by then normally past) and program the next
- *         rising edge.  Few registers, no calls: a short prologue.
- *   general (C, any cost): segment ends (the next segment, DIR changes,
- *         the axis stopping), slow segments (48-bit sums) and the
- *         intermediate compares of far steps (WAIT: compare unit
- *         disconnected from the pin).
+/* Each axis's compare interrupt tests a bit of GPIOR0 (set while the next
+ * edge is an ordinary step inside a fast segment) and picks one of two
+ * handlers:
+ *   fast (assembly): the rising edge just happened on the tick in OCRnA + 1.
+ *         Compute the next step (t += iv, iv += add: 32-bit sums), end the
+ *         pulse with a forced compare (FOCnA toggles the pin like a compare
+ *         match, without a flag or an interrupt), once it has been high
+ *         STEP_PULSE_TICKS, and program the next rising edge.  There is no
+ *         falling-edge compare to wait for: the whole step is one pass.
+ *   general (C, any cost): segment ends (the axis stopping, a slow next
+ *         segment), slow segments (48-bit sums) and the intermediate
+ *         compares of far steps (WAIT: compare unit disconnected from the pin).
  * A rising edge that is already too close to be programmed is moved later
  * and counted as late (never lost: a missed 16-bit compare would cost a
  * whole timer period). */
 #define COM_TOGGLE _BV(COM1A0)          /* COMnA0 is bit 6 of TCCRnA on every 16-bit timer */
 #define OCF _BV(OCF1A)                  /* OCFnA is bit 1 of TIFRn, OCIEnA bit 1 of TIMSKn */
 #define OCIE _BV(OCIE1A)
+#define FOC _BV(FOC1A)                  /* FOCnA is bit 7 of TCCRnC */
 
 struct tregs {
     volatile uint16_t *ocr, *tcnt;
-    volatile uint8_t *tccra, *tifr, *timsk;
+    volatile uint8_t *tccra, *tccrc, *tifr, *timsk;
 };
 
 static const struct tregs TR[3] = {
-    {&OCR1A, &TCNT1, &TCCR1A, &TIFR1, &TIMSK1},
-    {&OCR3A, &TCNT3, &TCCR3A, &TIFR3, &TIMSK3},
-    {&OCR4A, &TCNT4, &TCCR4A, &TIFR4, &TIMSK4},
+    {&OCR1A, &TCNT1, &TCCR1A, &TCCR1C, &TIFR1, &TIMSK1},
+    {&OCR3A, &TCNT3, &TCCR3A, &TCCR3C, &TIFR3, &TIMSK3},
+    {&OCR4A, &TCNT4, &TCCR4A, &TCCR4C, &TIFR4, &TIMSK4},
 };
-
-#define STUB(K, VEC)                                                            \
-ISR(VEC, ISR_NAKED)                                                             \
-{                                                                               \
-    __asm__ __volatile__("sbic %[gp], %[bit]\n\t"                               \
-                         "jmp __vector_step_fast_" #K "\n\t"                    \
-                         "jmp __vector_step_general_" #K "\n\t"                 \
-                         :: [gp] "I"(_SFR_IO_ADDR(GPIOR0)), [bit] "I"(K));      \
-}
 
 /* The fast handler in assembly (the C compiler's version needs half as many
  * cycles again: 14 registers saved, every sum through registers).
- * X (r26:27) holds the tick of this rising edge, then the next one's; Y
- * (r28:29) the next slot when a segment ends.  The falling edge is put
- * STEP_PULSE_TICKS after the counter as read on entry (so at least that long
- * after the rise, and never in the past however late the interrupt runs);
- * the next step is computed while the pulse is high.  At a segment's end it
- * takes the next segment when it is queued, fast and needs no DIR change;
- * otherwise it leaves everything to the general handler before touching
- * anything. */
+ * X (r26:27) holds the tick of this rising edge, then the next one's compare
+ * value; Z (r30:31) the tick from which the pulse may end (this edge +
+ * STEP_PULSE_TICKS), or the next slot when a segment ends.
+ *
+ * Coinciding axes: before leaving, the handler runs the step of every other
+ * axis whose edge is pending (no second interrupt entry; the UART waits) —
+ * unless the estop input is asserted (its interrupt comes first).
+ *
+ * Segment ends: when the next segment is queued and fast, the handler
+ * programs its first step (the tick needs only the interval's integer part)
+ * and leaves the rest of the load — interval, add, count, the next slot — to
+ * __step_post, which runs once every pending axis's next edge is programmed:
+ * segment changes of coinciding axes then do not delay each other's edges.
+ * Until then the axis's fast bit is clear and its bit in GPIOR1 set, so no
+ * step of it runs on the half-loaded state (the interrupt does not return
+ * before __step_post).  A queue that is empty or a slow next segment goes
+ * to the general handler before anything is touched. */
 #define XS_(x) #x
 #define XS(x) XS_(x)
 /* struct seg offsets for the assembly (checked below) */
@@ -260,34 +261,34 @@ ISR(VEC, ISR_NAKED)                                                             
 _Static_assert(offsetof(struct seg, iv) == SEG_O_IV && offsetof(struct seg, add) == SEG_O_ADD &&
                offsetof(struct seg, flags) == SEG_O_FL && offsetof(struct seg, count) == SEG_O_CNT &&
                sizeof(struct seg) == SEG_SIZE, "struct seg layout (stepper_rt.h) and the assembly disagree");
-_Static_assert(SEG_SLOW == 8 && SEG_CONST == 32 && _SFR_IO_ADDR(PORTA) == 0x02 && _SFR_IO_ADDR(GPIOR0) == 0x1E,
+_Static_assert(SEG_SLOW == 8 && SEG_CONST == 32 && SEG_DIRPIN == 4 && _SFR_IO_ADDR(PORTA) == 0x02 &&
+               _SFR_IO_ADDR(GPIOR0) == 0x1E && _SFR_IO_ADDR(GPIOR1) == 0x2A && FOC == 0x80,
                "constants of the step handler's assembly");
+_Static_assert(STEP_PULSE_TICKS >= 1 && STEP_PULSE_TICKS <= 63 && DIR_SETUP_TICKS >= 2 && DIR_SETUP_TICKS <= 63,
+               "the step handler's assembly adds these with adiw (0..63)");
 /* the estop input's pin (asserted low): another axis's step is not run
  * inline while it is asserted, so INT4 comes first.  (The pin, not INTF4:
  * simavr 1.6 keeps a 1 written to EIFR, so the flag would read as set for
  * ever and no step would be run inline in the simulation.) */
 #define PINE_IO 0x0C
 _Static_assert(_SFR_IO_ADDR(PINE) == PINE_IO && PE4 == 4, "PINE for the step handler's assembly");
-#define STEP_FAST(K, N, TIFR_IO, AX, TIFR_A, BX, TIFR_B)                                             \
-void __vector_step_fast_##K(void) __attribute__((naked, used, externally_visible)); \
-void __vector_step_fast_##K(void)                                               \
+#define STEP_FAST(K, N, VEC, TIFR_IO, AX, TIFR_A, BX, TIFR_B)                   \
+ISR(VEC, ISR_NAKED)                                                             \
 {                                                                               \
     __asm__ __volatile__(                                                       \
+    "sbis " XS(0x1E) ", %[bit]\n\t" "jmp __vector_step_general_" #K "\n\t"      \
     "push r24\n\t" "in r24, __SREG__\n\t" "push r24\n\t" "push r25\n\t"         \
-    "__step_entry_" #K ":\n\t"    /* also from another axis's handler */       \
+    "push r26\n\t" "push r27\n\t" "push r30\n\t" "push r31\n\t"                 \
+    "__step_body_" #K ":\n\t"     /* also from another axis's handler */       \
     "lds r24, %[left]\n\t" "subi r24, 1\n\t" "brcc 9f\n\t"                      \
     /* left's low byte was 0 */                                                 \
     "lds r25, %[left]+1\n\t" "subi r25, 1\n\t" "brcc 8f\n\t" "rjmp 16f\n\t"     \
     "8: sts %[left]+1, r25\n\t"                                                 \
     "9: sts %[left], r24\n\t"                                                   \
-    /* an ordinary step: the falling edge */                                    \
-    "push r26\n\t" "push r27\n\t"                                               \
-    "lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t" "adiw r24, " XS(STEP_PULSE_TICKS) "\n\t"    \
-    "sts %[ocr]+1, r25\n\t" "sts %[ocr], r24\n\t"                               \
-    /* t += iv */                                                               \
+    /* an ordinary step: t += iv, Z = this edge's tick */                       \
     "lds r24, %[t]\n\t" "lds r25, %[iv]\n\t" "add r24, r25\n\t" "sts %[t], r24\n\t" \
     "lds r24, %[t]+1\n\t" "lds r25, %[iv]+1\n\t" "adc r24, r25\n\t" "sts %[t]+1, r24\n\t" \
-    "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t"                                 \
+    "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t" "movw r30, r26\n\t"             \
     "lds r24, %[iv]+2\n\t" "adc r26, r24\n\t" "lds r24, %[iv]+3\n\t" "adc r27, r24\n\t" \
     "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"                                 \
     /* iv += add (not at a constant rate: GPIOR0 bit 3 + axis) */               \
@@ -297,96 +298,119 @@ void __vector_step_fast_##K(void)                                               
     "lds r24, %[iv]+2\n\t" "lds r25, %[add]+2\n\t" "adc r24, r25\n\t" "sts %[iv]+2, r24\n\t" \
     "lds r24, %[iv]+3\n\t" "lds r25, %[add]+3\n\t" "adc r24, r25\n\t" "sts %[iv]+3, r24\n\t" \
     "33: clt\n\t"                   /* T: the DIR pin changes before this step */ \
-    /* wait for the falling edge */                                             \
-    "20: sbiw r26, 1\n\t"                                                       \
-    "21: sbic %[tifr], 1\n\t" "rjmp 23f\n\t"                                    \
-    "push r30\n\t" "push r31\n\t"   /* not yet: missed? then move it (never a timer period) */ \
+    "20: adiw r30, " XS(STEP_PULSE_TICKS) "\n\t" "sbiw r26, 1\n\t"             \
+    /* the falling edge, once the pulse is STEP_PULSE_TICKS long */             \
     "lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t"                             \
-    "lds r30, %[ocr]\n\t" "lds r31, %[ocr]+1\n\t"                               \
-    "sub r24, r30\n\t" "sbc r25, r31\n\t" "sbiw r24, 2\n\t" "brlt 22f\n\t"      \
-    "lds r30, %[tcnt]\n\t" "lds r31, %[tcnt]+1\n\t" "adiw r30, 2\n\t"           \
-    "sts %[ocr]+1, r31\n\t" "sts %[ocr], r30\n\t"                               \
-    "22: pop r31\n\t" "pop r30\n\t" "rjmp 21b\n\t"                              \
-    "23: ldi r24, 2\n\t" "out %[tifr], r24\n\t"                                 \
+    "cp r24, r30\n\t" "cpc r25, r31\n\t" "brmi 22f\n\t"                         \
+    "21: ldi r30, " XS(0x80) "\n\t" "sts %[tccrc], r30\n\t"                     \
     "brts 28f\n\t"                                                              \
     /* the next rising edge (compare X = its tick - 1), at least 4 ticks ahead */ \
-    "lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t"                             \
     "sub r24, r26\n\t" "sbc r25, r27\n\t" "adiw r24, 3\n\t" "brge 25f\n\t"      \
     "29: sts %[ocr]+1, r27\n\t" "sts %[ocr], r26\n\t"                           \
-    /* another axis's edge pending and its next step ordinary?  run it now, */ \
-    /* without leaving (saves the exit and entry; the UART waits) */            \
+    /* another axis's edge pending and its next step ordinary?  run it now */  \
     "24: sbis " XS(PINE_IO) ", 4\n\t" "rjmp 27f\n\t"   /* estop input first */ \
     "sbic %[tifr_a], 1\n\t" "rjmp 40f\n\t"                                      \
     "26: sbic %[tifr_b], 1\n\t" "rjmp 41f\n\t"                                  \
-    "27: pop r27\n\t" "pop r26\n\t"                                             \
+    "27: in r24, " XS(0x2A) "\n\t" "tst r24\n\t" "breq 1f\n\t"                  \
+    "call __step_post\n\t"          /* the segment loads left for later */     \
+    "1: pop r31\n\t" "pop r30\n\t" "pop r27\n\t" "pop r26\n\t"                  \
     "pop r25\n\t" "pop r24\n\t" "out __SREG__, r24\n\t" "pop r24\n\t" "reti\n\t" \
-    /* (its fast bit says it is in a fast segment, stepping; the flag is */    \
-    /* cleared here as the hardware does when it takes the vector) */          \
-    "40: sbis " XS(0x1E) ", %[bit_a]\n\t" "rjmp 26b\n\t"                                \
-    "ldi r24, 2\n\t" "out %[tifr_a], r24\n\t" "pop r27\n\t" "pop r26\n\t"     \
-    "jmp __step_entry_" #AX "\n\t"                                               \
-    "41: sbis " XS(0x1E) ", %[bit_b]\n\t" "rjmp 27b\n\t"                                \
-    "ldi r24, 2\n\t" "out %[tifr_b], r24\n\t" "pop r27\n\t" "pop r26\n\t"     \
-    "jmp __step_entry_" #BX "\n\t"                                               \
-    /* DIR changes (after the falling edge): set it, then the rising edge */   \
-    /* at least DIR_SETUP_TICKS later */                                        \
-    "28: lds r24, %[dirpin]\n\t" "tst r24\n\t" "breq 30f\n\t"                    \
-    "sbi " XS(0x02) ", %[bit]\n\t" "rjmp 31f\n\t" "30: cbi " XS(0x02) ", %[bit]\n\t"      \
-    "31: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t"                         \
-    "sub r24, r26\n\t" "sbc r25, r27\n\t" "adiw r24, " XS(DIR_SETUP_TICKS - 1) "\n\t" "brlt 29b\n\t" \
-    "lds r26, %[tcnt]\n\t" "lds r27, %[tcnt]+1\n\t" "adiw r26, " XS(DIR_SETUP_TICKS) "\n\t"  \
-    "sts %[ocr]+1, r27\n\t" "sts %[ocr], r26\n\t" "rjmp 32f\n\t"               \
+    /* the pulse is not yet long enough (only with a long STEP_PULSE_TICKS) */ \
+    "22: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t"                         \
+    "cp r24, r30\n\t" "cpc r25, r31\n\t" "brmi 22b\n\t" "rjmp 21b\n\t"          \
     /* late: 4 ticks from now, counted (t stays the ideal time) */              \
     "25: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t" "adiw r24, 4\n\t"       \
     "sts %[ocr]+1, r25\n\t" "sts %[ocr], r24\n\t"                               \
     "32: lds r24, %[late]\n\t" "lds r25, %[late]+1\n\t" "adiw r24, 1\n\t"       \
     "sts %[late]+1, r25\n\t" "sts %[late], r24\n\t" "rjmp 24b\n\t"              \
+    /* DIR changes (after the falling edge): set it, then the rising edge */   \
+    /* at least DIR_SETUP_TICKS later */                                        \
+    "28: lds r24, %[dirpin]\n\t" "tst r24\n\t" "breq 30f\n\t"                   \
+    "sbi " XS(0x02) ", %[bit]\n\t" "rjmp 31f\n\t" "30: cbi " XS(0x02) ", %[bit]\n\t" \
+    "31: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t"                         \
+    "sub r24, r26\n\t" "sbc r25, r27\n\t" "adiw r24, " XS(DIR_SETUP_TICKS - 1) "\n\t" \
+    "brge 2f\n\t" "rjmp 29b\n\t"                                                \
+    "2: "                                                                       \
+    "lds r26, %[tcnt]\n\t" "lds r27, %[tcnt]+1\n\t" "adiw r26, " XS(DIR_SETUP_TICKS) "\n\t" \
+    "sts %[ocr]+1, r27\n\t" "sts %[ocr], r26\n\t" "rjmp 32b\n\t"               \
+    /* (its fast bit says it is in a fast segment, stepping; the flag is */    \
+    /* cleared here as the hardware does when it takes the vector) */          \
+    "40: sbis " XS(0x1E) ", %[bit_a]\n\t" "rjmp 26b\n\t"                        \
+    "ldi r24, 2\n\t" "out %[tifr_a], r24\n\t" "jmp __step_body_" #AX "\n\t"    \
+    "41: sbis " XS(0x1E) ", %[bit_b]\n\t" "rjmp 27b\n\t"                        \
+    "ldi r24, 2\n\t" "out %[tifr_b], r24\n\t" "jmp __step_body_" #BX "\n\t"    \
     /* the segment ended: the next one? */                                      \
     "16: lds r24, %[next]\n\t" "lds r25, %[head]\n\t" "cp r24, r25\n\t" "breq 11f\n\t" \
-    "push r26\n\t" "push r27\n\t" "push r28\n\t" "push r29\n\t"                 \
-    "lds r28, %[qp]\n\t" "lds r29, %[qp]+1\n\t"                                 \
-    "ldd r25, Y+" XS(SEG_O_FL) "\n\t" "sbrc r25, " XS(3) "\n\t" "rjmp 14f\n\t"           \
-    /* its constant-rate bit (SEG_CONST; the general handler sets it too) */    \
-    "cbi " XS(0x1E) ", %[cbit]\n\t" "sbrc r25, " XS(5) "\n\t" "sbi " XS(0x1E) ", %[cbit]\n\t" \
-    "andi r25, " XS(SEG_DIRPIN) "\n\t" "lds r24, %[dirpin]\n\t" "clt\n\t"               \
+    "lds r30, %[qp]\n\t" "lds r31, %[qp]+1\n\t"                                 \
+    "ldd r25, Z+" XS(SEG_O_FL) "\n\t" "sbrc r25, " XS(3) "\n\t" "rjmp 11f\n\t" \
+    "andi r25, " XS(SEG_DIRPIN) "\n\t" "lds r24, %[dirpin]\n\t" "clt\n\t"       \
     "cp r25, r24\n\t" "breq 12f\n\t"                                            \
-    "set\n\t" "sts %[dirpin], r25\n\t" "rjmp 12f\n\t"   /* T: DIR changes */    \
-    "14: pop r29\n\t" "pop r28\n\t" "pop r27\n\t" "pop r26\n\t"                     \
-    "11: pop r25\n\t" "pop r24\n\t" "out __SREG__, r24\n\t" "pop r24\n\t"       \
+    "set\n\t" "sts %[dirpin], r25\n\t"   /* T: DIR changes */                   \
+    /* its first step, anchored at this edge (fraction dropped): X = tick + */ \
+    /* the interval's integer part; the rest of the load after the others */   \
+    "12: lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t"                             \
+    "ldd r24, Z+" XS(SEG_O_IV) "+2\n\t" "ldd r25, Z+" XS(SEG_O_IV) "+3\n\t"    \
+    "movw r30, r26\n\t" "add r26, r24\n\t" "adc r27, r25\n\t"                   \
+    "cbi " XS(0x1E) ", %[bit]\n\t"                                              \
+    "in r24, " XS(0x2A) "\n\t" "ori r24, %[mask]\n\t" "out " XS(0x2A) ", r24\n\t" \
+    "rjmp 20b\n\t"                                                              \
+    /* to the general handler, with nothing touched (the loads left for */     \
+    /* later done first: it returns from the interrupt) */                     \
+    "11: in r24, " XS(0x2A) "\n\t" "tst r24\n\t" "breq 1f\n\t" "call __step_post\n\t" \
+    "1: pop r31\n\t" "pop r30\n\t" "pop r27\n\t" "pop r26\n\t"                  \
+    "pop r25\n\t" "pop r24\n\t" "out __SREG__, r24\n\t" "pop r24\n\t"           \
     "jmp __vector_step_general_" #K "\n\t"                                      \
-    /* the next segment (Y = its slot), anchored at this edge */                \
-    "12: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t" "adiw r24, " XS(STEP_PULSE_TICKS) "\n\t" \
-    "sts %[ocr]+1, r25\n\t" "sts %[ocr], r24\n\t"                               \
+    /* the rest of a segment load (called by __step_post): t = (t & ~0xFFFF) */ \
+    /* + its interval, iv = interval + add, add, left = count - 1, the slot */ \
+    /* after it, the constant-rate and fast bits */                             \
+    "__step_load_" #K ":\n\t"                                                   \
+    "lds r30, %[qp]\n\t" "lds r31, %[qp]+1\n\t"                                 \
+    "ldd r24, Z+" XS(SEG_O_IV) "\n\t" "sts %[t], r24\n\t"                       \
+    "ldd r24, Z+" XS(SEG_O_IV) "+1\n\t" "sts %[t]+1, r24\n\t"                   \
     "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t"                                 \
-    "ldd r24, Y+" XS(SEG_O_IV) "\n\t" "sts %[t], r24\n\t"                                \
-    "ldd r24, Y+" XS(SEG_O_IV) "+1\n\t" "sts %[t]+1, r24\n\t"                            \
-    "ldd r24, Y+" XS(SEG_O_IV) "+2\n\t" "add r26, r24\n\t"                               \
-    "ldd r24, Y+" XS(SEG_O_IV) "+3\n\t" "adc r27, r24\n\t"                               \
+    "ldd r24, Z+" XS(SEG_O_IV) "+2\n\t" "add r26, r24\n\t"                      \
+    "ldd r24, Z+" XS(SEG_O_IV) "+3\n\t" "adc r27, r24\n\t"                      \
     "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"                                 \
-    "ldd r24, Y+" XS(SEG_O_IV) "\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "\n\t" "sts %[add], r25\n\t"    \
+    "ldd r24, Z+" XS(SEG_O_IV) "\n\t" "ldd r25, Z+" XS(SEG_O_ADD) "\n\t" "sts %[add], r25\n\t" \
     "add r24, r25\n\t" "sts %[iv], r24\n\t"                                     \
-    "ldd r24, Y+" XS(SEG_O_IV) "+1\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "+1\n\t" "sts %[add]+1, r25\n\t" \
+    "ldd r24, Z+" XS(SEG_O_IV) "+1\n\t" "ldd r25, Z+" XS(SEG_O_ADD) "+1\n\t" "sts %[add]+1, r25\n\t" \
     "adc r24, r25\n\t" "sts %[iv]+1, r24\n\t"                                   \
-    "ldd r24, Y+" XS(SEG_O_IV) "+2\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "+2\n\t" "sts %[add]+2, r25\n\t" \
+    "ldd r24, Z+" XS(SEG_O_IV) "+2\n\t" "ldd r25, Z+" XS(SEG_O_ADD) "+2\n\t" "sts %[add]+2, r25\n\t" \
     "adc r24, r25\n\t" "sts %[iv]+2, r24\n\t"                                   \
-    "ldd r24, Y+" XS(SEG_O_IV) "+3\n\t" "ldd r25, Y+" XS(SEG_O_ADD) "+3\n\t" "sts %[add]+3, r25\n\t" \
+    "ldd r24, Z+" XS(SEG_O_IV) "+3\n\t" "ldd r25, Z+" XS(SEG_O_ADD) "+3\n\t" "sts %[add]+3, r25\n\t" \
     "adc r24, r25\n\t" "sts %[iv]+3, r24\n\t"                                   \
-    "ldd r24, Y+" XS(SEG_O_CNT) "\n\t" "ldd r25, Y+" XS(SEG_O_CNT) "+1\n\t" "sbiw r24, 1\n\t"     \
+    "ldd r24, Z+" XS(SEG_O_CNT) "\n\t" "ldd r25, Z+" XS(SEG_O_CNT) "+1\n\t" "sbiw r24, 1\n\t" \
     "sts %[left]+1, r25\n\t" "sts %[left], r24\n\t"                             \
-    "adiw r28, " XS(SEG_SIZE) "\n\t"                                                  \
+    "ldd r25, Z+" XS(SEG_O_FL) "\n\t"                                           \
+    "cbi " XS(0x1E) ", %[cbit]\n\t" "sbrc r25, " XS(5) "\n\t" "sbi " XS(0x1E) ", %[cbit]\n\t" \
+    "sbi " XS(0x1E) ", %[bit]\n\t"                                              \
+    "adiw r30, " XS(SEG_SIZE) "\n\t"                                            \
     "lds r24, %[next]\n\t" "inc r24\n\t" "cpi r24, " XS(SLOTS) "\n\t" "brne 13f\n\t" \
-    "clr r24\n\t" "ldi r28, lo8(%[q0])\n\t" "ldi r29, hi8(%[q0])\n\t"           \
-    "13: sts %[next], r24\n\t" "sts %[qp], r28\n\t" "sts %[qp]+1, r29\n\t"      \
-    "pop r29\n\t" "pop r28\n\t" "rjmp 20b\n\t"                                  \
+    "clr r24\n\t" "ldi r30, lo8(%[q0])\n\t" "ldi r31, hi8(%[q0])\n\t"           \
+    "13: sts %[next], r24\n\t" "sts %[qp], r30\n\t" "sts %[qp]+1, r31\n\t"      \
+    "ret\n\t"                                                                   \
     :: [left] "i"(&stepper_rt[K].left), [next] "i"(&stepper_rt[K].next),        \
        [head] "i"(&stepper_rt[K].head), [qp] "i"(&stepper_rt[K].qp),            \
        [dirpin] "i"(&stepper_rt[K].dirpin),                                     \
        [late] "i"(&stepper_rt[K].late), [t] "i"(&stepper_rt[K].t),              \
        [iv] "i"(&stepper_rt[K].iv), [add] "i"(&stepper_rt[K].add),              \
        [q0] "i"(&stepper_rt[K].q[0]),                                           \
-       [ocr] "i"(&OCR##N##A), [tcnt] "i"(&TCNT##N), [tifr] "I"(TIFR_IO),        \
+       [ocr] "i"(&OCR##N##A), [tcnt] "i"(&TCNT##N), [tccrc] "i"(&TCCR##N##C),   \
+       [tifr] "I"(TIFR_IO), [mask] "M"(1 << K),                                 \
        [bit] "I"(K), [cbit] "I"(K + 3), [tifr_a] "I"(TIFR_A), [tifr_b] "I"(TIFR_B), \
        [bit_a] "I"(AX), [bit_b] "I"(BX));                                       \
+}
+
+/* the segment loads the fast handlers left for later (GPIOR1 bit = axis),
+ * called with r24-r27 and r30-r31 free */
+void __step_post(void) __attribute__((naked, used, externally_visible));
+void __step_post(void)
+{
+    __asm__ __volatile__(
+    "in r24, " XS(0x2A) "\n\t" "sbrc r24, 0\n\t" "call __step_load_0\n\t"
+    "in r24, " XS(0x2A) "\n\t" "sbrc r24, 1\n\t" "call __step_load_1\n\t"
+    "in r24, " XS(0x2A) "\n\t" "sbrc r24, 2\n\t" "call __step_load_2\n\t"
+    "clr r24\n\t" "out " XS(0x2A) ", r24\n\t" "ret\n\t");
 }
 
 /* the rising edge at tick tk + 1, at least `lead` ticks ahead; checked
@@ -410,14 +434,13 @@ static inline __attribute__((always_inline)) uint8_t program_rise(struct axis_rt
     return late;
 }
 
-static inline __attribute__((always_inline)) void wait_fall(const struct tregs *r, uint16_t fall)
+/* end the pulse that rose at tick `rise`, once it is STEP_PULSE_TICKS long:
+ * FOCnA toggles the pin as a compare match would (no flag, no interrupt) */
+static inline __attribute__((always_inline)) void end_pulse(const struct tregs *r, uint16_t rise)
 {
-    while (!(*r->tifr & OCF))
-        if ((int16_t)(*r->tcnt - fall) > 1) {
-            fall = *r->tcnt + 2;
-            *r->ocr = fall;
-        }
-    *r->tifr = OCF;
+    while ((int16_t)(*r->tcnt - rise) < STEP_PULSE_TICKS)
+        ;
+    *r->tccrc = FOC;
 }
 
 /* the next step of a slow segment (48-bit sums); 1 when it is FAR or more
@@ -489,9 +512,8 @@ static inline __attribute__((always_inline)) void step_general(uint8_t k)
         }
         return;
     }
-    /* a rising edge happened: the falling edge STEP_PULSE_TICKS from now */
-    uint16_t fall = *r->tcnt + STEP_PULSE_TICKS;
-    *r->ocr = fall;
+    /* a rising edge happened, on the tick after the compare value */
+    uint16_t rise = *r->ocr + 1;
     if (a->halt) {                              /* cancelled after it rose: this pulse is the last */
         a->halt = 0;
         goto stop;
@@ -509,7 +531,7 @@ static inline __attribute__((always_inline)) void step_general(uint8_t k)
         uint8_t i = a->next;
         if (i == a->head) {                     /* nothing more: stop after this pulse */
 stop:
-            wait_fall(r, fall);
+            end_pulse(r, rise);
             *r->tccra = 0;
             *r->timsk &= ~OCIE;
             a->mode = RT_IDLE;
@@ -544,7 +566,7 @@ stop:
             a->slow = 0;
         }
     }
-    wait_fall(r, fall);
+    end_pulse(r, rise);
     if (dir) {
         if (a->dirpin)
             PORTA |= _BV(k);
@@ -566,15 +588,12 @@ stop:
 void __vector_step_general_##K(void) __attribute__((signal, used, externally_visible)); \
 void __vector_step_general_##K(void) { step_general(K); }
 
-STUB(0, TIMER1_COMPA_vect)
-STUB(1, TIMER3_COMPA_vect)
-STUB(2, TIMER4_COMPA_vect)
 #define TIFR_1 _SFR_IO_ADDR(TIFR1)
 #define TIFR_3 _SFR_IO_ADDR(TIFR3)
 #define TIFR_4 _SFR_IO_ADDR(TIFR4)
-STEP_FAST(0, 1, TIFR_1, 1, TIFR_3, 2, TIFR_4)
-STEP_FAST(1, 3, TIFR_3, 0, TIFR_1, 2, TIFR_4)
-STEP_FAST(2, 4, TIFR_4, 0, TIFR_1, 1, TIFR_3)
+STEP_FAST(0, 1, TIMER1_COMPA_vect, TIFR_1, 1, TIFR_3, 2, TIFR_4)
+STEP_FAST(1, 3, TIMER3_COMPA_vect, TIFR_3, 0, TIFR_1, 2, TIFR_4)
+STEP_FAST(2, 4, TIMER4_COMPA_vect, TIFR_4, 0, TIFR_1, 1, TIFR_3)
 STEP_GENERAL(0)
 STEP_GENERAL(1)
 STEP_GENERAL(2)
@@ -739,5 +758,6 @@ void board_init(void)
     OCR5A = MS_TICKS - 1;
     TIMSK5 = _BV(OCIE5A);
     GPIOR0 = 0;                 /* the step interrupts' fast-path bits */
+    GPIOR1 = 0;                 /* and their segment loads left for later */
     set_sleep_mode(SLEEP_MODE_IDLE);
 }
