@@ -47,6 +47,11 @@ uint8_t board_step_cancel(uint8_t axis);
 /* the rising edge programmed has happened (its interrupt pending).  Called
  * with interrupts disabled, in RT_STEP. */
 uint8_t board_step_risen(uint8_t axis);
+/* one instant of the axis's step interrupt state: the running segment's
+ * steps left after the programmed one, the ring slot taken next, and (the
+ * result) 1 while the programmed edge is still to come.  Callable with
+ * interrupts on (it disables them for a few cycles). */
+uint8_t board_step_snapshot(uint8_t axis, uint16_t *left, uint8_t *next);
 
 /* emergency-stop input (1 = asserted) and its latch set by the pin interrupt */
 uint8_t board_estop_input(void);

@@ -84,20 +84,25 @@ void board_irq_restore(irqstate_t s) { SREG = s; }
 /* Timer5 has the millisecond tick to itself: simavr re-arms all compares of
  * a timer on every OCR write, and a write that coincides with another
  * compare of the same timer can lose it; the step timers have one compare each. */
-ISR(TIMER5_COMPA_vect)
+ISR(TIMER5_COMPA_vect, ISR_NOBLOCK)     /* interrupts on at once: a step compare preempts it */
 {
-    OCR5A += MS_TICKS;
-    tick_base += MS_TICKS;
-    millis++;
+    OCR5A += MS_TICKS;                   /* only here */
+    uint32_t base = tick_base + MS_TICKS, ms = millis + 1;
+    cli();                               /* board_clock() (also in the step handler) reads them whole */
+    tick_base = base;
+    millis = ms;
+    sei();
 }
 
 /* ------------------------------------------------------------ UART */
 
-/* short: it delays the step interrupts of axes 2 and 3 (lower priority) */
+/* a step compare may preempt it once the byte is read (reading UDR0 clears
+ * the receive flag: no re-entry; only this handler writes rx_head) */
 ISR(USART0_RX_vect)
 {
     uint8_t st = UCSR0A;
     uint8_t b = UDR0;
+    sei();
     uint8_t h = rx_head;
     if (st & _BV(DOR0))
         rx_lost++;
@@ -276,141 +281,159 @@ _Static_assert(_SFR_IO_ADDR(PINE) == PINE_IO && PE4 == 4, "PINE for the step han
 ISR(VEC, ISR_NAKED)                                                             \
 {                                                                               \
     __asm__ __volatile__(                                                       \
-    "sbis " XS(0x1E) ", %[bit]\n\t" "jmp __vector_step_general_" #K "\n\t"      \
-    "push r24\n\t" "in r24, __SREG__\n\t" "push r24\n\t" "push r25\n\t"         \
-    "push r26\n\t" "push r27\n\t" "push r30\n\t" "push r31\n\t"                 \
-    "__step_body_" #K ":\n\t"     /* also from another axis's handler */       \
-    "lds r24, %[left]\n\t" "subi r24, 1\n\t" "brcc 9f\n\t"                      \
-    /* left's low byte was 0 */                                                 \
-    "lds r25, %[left]+1\n\t" "subi r25, 1\n\t" "brcc 8f\n\t" "rjmp 16f\n\t"     \
-    "8: sts %[left]+1, r25\n\t"                                                 \
-    "9: sts %[left], r24\n\t"                                                   \
-    /* an ordinary step: t += iv, Z = this edge's tick */                       \
-    "lds r24, %[t]\n\t" "lds r25, %[iv]\n\t" "add r24, r25\n\t" "sts %[t], r24\n\t" \
-    "lds r24, %[t]+1\n\t" "lds r25, %[iv]+1\n\t" "adc r24, r25\n\t" "sts %[t]+1, r24\n\t" \
-    "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t" "movw r30, r26\n\t"             \
-    "lds r24, %[iv]+2\n\t" "adc r26, r24\n\t" "lds r24, %[iv]+3\n\t" "adc r27, r24\n\t" \
-    "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"                                 \
-    /* iv += add (not at a constant rate: GPIOR0 bit 3 + axis) */               \
-    "sbic " XS(0x1E) ", %[cbit]\n\t" "rjmp 33f\n\t"                             \
-    "lds r24, %[iv]\n\t" "lds r25, %[add]\n\t" "add r24, r25\n\t" "sts %[iv], r24\n\t" \
-    "lds r24, %[iv]+1\n\t" "lds r25, %[add]+1\n\t" "adc r24, r25\n\t" "sts %[iv]+1, r24\n\t" \
-    "lds r24, %[iv]+2\n\t" "lds r25, %[add]+2\n\t" "adc r24, r25\n\t" "sts %[iv]+2, r24\n\t" \
-    "lds r24, %[iv]+3\n\t" "lds r25, %[add]+3\n\t" "adc r24, r25\n\t" "sts %[iv]+3, r24\n\t" \
-    "33: clt\n\t"                   /* T: the DIR pin changes before this step */ \
-    "20: adiw r30, " XS(STEP_PULSE_TICKS) "\n\t" "sbiw r26, 1\n\t"             \
-    /* the falling edge, once the pulse is STEP_PULSE_TICKS long */             \
-    "lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t"                             \
-    "cp r24, r30\n\t" "cpc r25, r31\n\t" "brmi 22f\n\t"                         \
-    "21: ldi r30, " XS(0x80) "\n\t" "sts %[tccrc], r30\n\t"                     \
-    "brts 28f\n\t"                                                              \
-    /* the next rising edge (compare X = its tick - 1), at least 4 ticks ahead */ \
-    "sub r24, r26\n\t" "sbc r25, r27\n\t" "adiw r24, 3\n\t" "brge 25f\n\t"      \
-    "29: sts %[ocr]+1, r27\n\t" "sts %[ocr], r26\n\t"                           \
-    /* another axis's edge pending and its next step ordinary?  run it now */  \
-    "24: sbis " XS(PINE_IO) ", 4\n\t" "rjmp 27f\n\t"   /* estop input first */ \
-    "sbic %[tifr_a], 1\n\t" "rjmp 40f\n\t"                                      \
-    "26: sbic %[tifr_b], 1\n\t" "rjmp 41f\n\t"                                  \
-    "27: in r24, " XS(0x2A) "\n\t" "tst r24\n\t" "breq 1f\n\t"                  \
-    "call __step_post\n\t"          /* the segment loads left for later */     \
-    "1: pop r31\n\t" "pop r30\n\t" "pop r27\n\t" "pop r26\n\t"                  \
-    "pop r25\n\t" "pop r24\n\t" "out __SREG__, r24\n\t" "pop r24\n\t" "reti\n\t" \
-    /* the pulse is not yet long enough (only with a long STEP_PULSE_TICKS) */ \
-    "22: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t"                         \
-    "cp r24, r30\n\t" "cpc r25, r31\n\t" "brmi 22b\n\t" "rjmp 21b\n\t"          \
-    /* late: 4 ticks from now, counted (t stays the ideal time) */              \
-    "25: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t" "adiw r24, 4\n\t"       \
-    "sts %[ocr]+1, r25\n\t" "sts %[ocr], r24\n\t"                               \
-    "32: lds r24, %[late]\n\t" "lds r25, %[late]+1\n\t" "adiw r24, 1\n\t"       \
-    "sts %[late]+1, r25\n\t" "sts %[late], r24\n\t" "rjmp 24b\n\t"              \
-    /* DIR changes (after the falling edge): set it, then the rising edge */   \
-    /* at least DIR_SETUP_TICKS later */                                        \
-    "28: lds r24, %[dirpin]\n\t" "tst r24\n\t" "breq 30f\n\t"                   \
-    "sbi " XS(0x02) ", %[bit]\n\t" "rjmp 31f\n\t" "30: cbi " XS(0x02) ", %[bit]\n\t" \
-    "31: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t"                         \
-    "sub r24, r26\n\t" "sbc r25, r27\n\t" "adiw r24, " XS(DIR_SETUP_TICKS - 1) "\n\t" \
-    "brge 2f\n\t" "rjmp 29b\n\t"                                                \
-    "2: "                                                                       \
-    "lds r26, %[tcnt]\n\t" "lds r27, %[tcnt]+1\n\t" "adiw r26, " XS(DIR_SETUP_TICKS) "\n\t" \
-    "sts %[ocr]+1, r27\n\t" "sts %[ocr], r26\n\t" "rjmp 32b\n\t"               \
-    /* (its fast bit says it is in a fast segment, stepping; the flag is */    \
-    /* cleared here as the hardware does when it takes the vector) */          \
-    "40: sbis " XS(0x1E) ", %[bit_a]\n\t" "rjmp 26b\n\t"                        \
-    "ldi r24, 2\n\t" "out %[tifr_a], r24\n\t" "jmp __step_body_" #AX "\n\t"    \
-    "41: sbis " XS(0x1E) ", %[bit_b]\n\t" "rjmp 27b\n\t"                        \
-    "ldi r24, 2\n\t" "out %[tifr_b], r24\n\t" "jmp __step_body_" #BX "\n\t"    \
-    /* the segment ended: the next one? */                                      \
-    "16: lds r24, %[next]\n\t" "lds r25, %[head]\n\t" "cp r24, r25\n\t" "breq 11f\n\t" \
-    "lds r30, %[qp]\n\t" "lds r31, %[qp]+1\n\t"                                 \
-    "ldd r25, Z+" XS(SEG_O_FL) "\n\t" "sbrc r25, " XS(3) "\n\t" "rjmp 11f\n\t" \
-    "andi r25, " XS(SEG_DIRPIN) "\n\t" "lds r24, %[dirpin]\n\t" "clt\n\t"       \
-    "cp r25, r24\n\t" "breq 12f\n\t"                                            \
-    "set\n\t" "sts %[dirpin], r25\n\t"   /* T: DIR changes */                   \
-    /* its first step, anchored at this edge (fraction dropped): X = tick + */ \
-    /* the interval's integer part; the rest of the load after the others */   \
-    "12: lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t"                             \
-    "ldd r24, Z+" XS(SEG_O_IV) "+2\n\t" "ldd r25, Z+" XS(SEG_O_IV) "+3\n\t"    \
-    "movw r30, r26\n\t" "add r26, r24\n\t" "adc r27, r25\n\t"                   \
-    "cbi " XS(0x1E) ", %[bit]\n\t"                                              \
-    "in r24, " XS(0x2A) "\n\t" "ori r24, %[mask]\n\t" "out " XS(0x2A) ", r24\n\t" \
-    "rjmp 20b\n\t"                                                              \
-    /* to the general handler, with nothing touched (the loads left for */     \
-    /* later done first: it returns from the interrupt) */                     \
-    "11: in r24, " XS(0x2A) "\n\t" "tst r24\n\t" "breq 1f\n\t" "call __step_post\n\t" \
-    "1: pop r31\n\t" "pop r30\n\t" "pop r27\n\t" "pop r26\n\t"                  \
-    "pop r25\n\t" "pop r24\n\t" "out __SREG__, r24\n\t" "pop r24\n\t"           \
-    "jmp __vector_step_general_" #K "\n\t"                                      \
-    /* the rest of a segment load (called by __step_post): t = (t & ~0xFFFF) */ \
-    /* + its interval, iv = interval + add, add, left = count - 1, the slot */ \
-    /* after it, the constant-rate and fast bits */                             \
-    "__step_load_" #K ":\n\t"                                                   \
-    "lds r30, %[qp]\n\t" "lds r31, %[qp]+1\n\t"                                 \
-    "ldd r24, Z+" XS(SEG_O_IV) "\n\t" "sts %[t], r24\n\t"                       \
-    "ldd r24, Z+" XS(SEG_O_IV) "+1\n\t" "sts %[t]+1, r24\n\t"                   \
-    "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t"                                 \
-    "ldd r24, Z+" XS(SEG_O_IV) "+2\n\t" "add r26, r24\n\t"                      \
-    "ldd r24, Z+" XS(SEG_O_IV) "+3\n\t" "adc r27, r24\n\t"                      \
-    "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"                                 \
-    "ldd r24, Z+" XS(SEG_O_IV) "\n\t" "ldd r25, Z+" XS(SEG_O_ADD) "\n\t" "sts %[add], r25\n\t" \
-    "add r24, r25\n\t" "sts %[iv], r24\n\t"                                     \
-    "ldd r24, Z+" XS(SEG_O_IV) "+1\n\t" "ldd r25, Z+" XS(SEG_O_ADD) "+1\n\t" "sts %[add]+1, r25\n\t" \
-    "adc r24, r25\n\t" "sts %[iv]+1, r24\n\t"                                   \
-    "ldd r24, Z+" XS(SEG_O_IV) "+2\n\t" "ldd r25, Z+" XS(SEG_O_ADD) "+2\n\t" "sts %[add]+2, r25\n\t" \
-    "adc r24, r25\n\t" "sts %[iv]+2, r24\n\t"                                   \
-    "ldd r24, Z+" XS(SEG_O_IV) "+3\n\t" "ldd r25, Z+" XS(SEG_O_ADD) "+3\n\t" "sts %[add]+3, r25\n\t" \
-    "adc r24, r25\n\t" "sts %[iv]+3, r24\n\t"                                   \
-    "ldd r24, Z+" XS(SEG_O_CNT) "\n\t" "ldd r25, Z+" XS(SEG_O_CNT) "+1\n\t" "sbiw r24, 1\n\t" \
-    "sts %[left]+1, r25\n\t" "sts %[left], r24\n\t"                             \
-    "ldd r25, Z+" XS(SEG_O_FL) "\n\t"                                           \
-    "cbi " XS(0x1E) ", %[cbit]\n\t" "sbrc r25, " XS(5) "\n\t" "sbi " XS(0x1E) ", %[cbit]\n\t" \
-    "sbi " XS(0x1E) ", %[bit]\n\t"                                              \
-    "adiw r30, " XS(SEG_SIZE) "\n\t"                                            \
-    "lds r24, %[next]\n\t" "inc r24\n\t" "cpi r24, " XS(SLOTS) "\n\t" "brne 13f\n\t" \
-    "clr r24\n\t" "ldi r30, lo8(%[q0])\n\t" "ldi r31, hi8(%[q0])\n\t"           \
-    "13: sts %[next], r24\n\t" "sts %[qp], r30\n\t" "sts %[qp]+1, r31\n\t"      \
-    "ret\n\t"                                                                   \
-    :: [left] "i"(&stepper_rt[K].left), [next] "i"(&stepper_rt[K].next),        \
-       [head] "i"(&stepper_rt[K].head), [qp] "i"(&stepper_rt[K].qp),            \
-       [dirpin] "i"(&stepper_rt[K].dirpin),                                     \
-       [late] "i"(&stepper_rt[K].late), [t] "i"(&stepper_rt[K].t),              \
-       [iv] "i"(&stepper_rt[K].iv), [add] "i"(&stepper_rt[K].add),              \
-       [q0] "i"(&stepper_rt[K].q[0]),                                           \
+    "sbis 0x1E, %[bit]\n\t" "jmp __vector_step_general_" #K "\n\t"  \
+    "push r24\n\t" "in r24, __SREG__\n\t" "push r24\n\t" "push r25\n\t" "push r26\n\t" "push r27\n\t" "push r30\n\t" "push r31\n\t"  \
+    "__step_body_" #K ":\n\t"  \
+    "sbic 0x1E, %[bb]\n\t" "rjmp 60f\n\t"  \
+    "lds r24, %[l0]\n\t" "subi r24, 1\n\t" "brcc 9f\n\t"  \
+    "lds r25, %[l0]+1\n\t" "subi r25, 1\n\t" "brcc 8f\n\t" "rjmp 16f\n\t"  \
+    "8: sts %[l0]+1, r25\n\t"  \
+    "9: sts %[l0], r24\n\t"  \
+    "lds r24, %[t]\n\t" "lds r25, %[iv0]\n\t" "add r24, r25\n\t" "sts %[t], r24\n\t"  \
+    "lds r24, %[t]+1\n\t" "lds r25, %[iv0]+1\n\t" "adc r24, r25\n\t" "sts %[t]+1, r24\n\t"  \
+    "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t" "movw r30, r26\n\t"  \
+    "lds r24, %[iv0]+2\n\t" "adc r26, r24\n\t" "lds r24, %[iv0]+3\n\t" "adc r27, r24\n\t"  \
+    "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"  \
+    "in r24, 0x2B\n\t" "sbrc r24, %[bit]\n\t" "rjmp 33f\n\t"  \
+    "lds r24, %[iv0]\n\t" "lds r25, %[add0]\n\t" "add r24, r25\n\t" "sts %[iv0], r24\n\t"  \
+    "lds r24, %[iv0]+1\n\t" "lds r25, %[add0]+1\n\t" "adc r24, r25\n\t" "sts %[iv0]+1, r24\n\t"  \
+    "lds r24, %[iv0]+2\n\t" "lds r25, %[add0]+2\n\t" "adc r24, r25\n\t" "sts %[iv0]+2, r24\n\t"  \
+    "lds r24, %[iv0]+3\n\t" "lds r25, %[add0]+3\n\t" "adc r24, r25\n\t" "sts %[iv0]+3, r24\n\t"  \
+    "33: clt\n\t"  \
+    "20: adiw r30, " XS(STEP_PULSE_TICKS) "\n\t" "sbiw r26, 1\n\t"  \
+    "lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t" "cp r24, r30\n\t" "cpc r25, r31\n\t" "brmi 22f\n\t"  \
+    "21: ldi r30, 0x80\n\t" "sts %[tccrc], r30\n\t" "brts 28f\n\t"  \
+    "sub r24, r26\n\t" "sbc r25, r27\n\t" "adiw r24, 3\n\t" "brge 25f\n\t"  \
+    "29: sts %[ocr]+1, r27\n\t" "sts %[ocr], r26\n\t"  \
+    "24: sbis " XS(PINE_IO) ", 4\n\t" "rjmp 27f\n\t"  \
+    "sbic %[tifr_a], 1\n\t" "rjmp 40f\n\t"  \
+    "26: sbic %[tifr_b], 1\n\t" "rjmp 41f\n\t"  \
+    "27: in r24, 0x1E\n\t" "in r25, 0x2A\n\t" "com r25\n\t" "and r24, r25\n\t" "andi r24, 7\n\t" "breq 1f\n\t"  \
+    "call __step_post\n\t"  \
+    "1: pop r31\n\t" "pop r30\n\t" "pop r27\n\t" "pop r26\n\t" "pop r25\n\t" "pop r24\n\t" "out __SREG__, r24\n\t" "pop r24\n\t" "reti\n\t"  \
+    "22: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t" "cp r24, r30\n\t" "cpc r25, r31\n\t" "brmi 22b\n\t" "rjmp 21b\n\t"  \
+    "25: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t" "adiw r24, 4\n\t" "sts %[ocr]+1, r25\n\t" "sts %[ocr], r24\n\t"  \
+    "32: lds r24, %[late]\n\t" "lds r25, %[late]+1\n\t" "adiw r24, 1\n\t" "sts %[late]+1, r25\n\t" "sts %[late], r24\n\t" "rjmp 24b\n\t"  \
+    "28: lds r24, %[dirpin]\n\t" "tst r24\n\t" "breq 30f\n\t" "sbi 0x02, %[bit]\n\t" "rjmp 31f\n\t" "30: cbi 0x02, %[bit]\n\t"  \
+    "31: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t" "sub r24, r26\n\t" "sbc r25, r27\n\t" "adiw r24, " XS(DIR_SETUP_TICKS - 1) "\n\t" "brge 3f\n\t" "rjmp 29b\n\t"  \
+    "3: lds r26, %[tcnt]\n\t" "lds r27, %[tcnt]+1\n\t" "adiw r26, " XS(DIR_SETUP_TICKS) "\n\t" "sts %[ocr]+1, r27\n\t" "sts %[ocr], r26\n\t" "rjmp 32b\n\t"  \
+    "40: sbis 0x1E, %[bit_a]\n\t" "rjmp 26b\n\t" "ldi r24, 2\n\t" "out %[tifr_a], r24\n\t" "jmp __step_body_" #AX "\n\t"  \
+    "41: sbis 0x1E, %[bit_b]\n\t" "rjmp 27b\n\t" "ldi r24, 2\n\t" "out %[tifr_b], r24\n\t" "jmp __step_body_" #BX "\n\t"  \
+    "16:\n\t"  \
+    "in r24, 0x2A\n\t" "sbrs r24, %[bit]\n\t" "rjmp 11f\n\t"  \
+    "andi r24, ~(%[stg]) & 0xFF\n\t" "out 0x2A, r24\n\t"  \
+    "sbi 0x1E, %[bb]\n\t" "ldi r24, 1\n\t" "sts %[cur], r24\n\t"  \
+    "lds r25, %[dir1]\n\t" "lds r24, %[dirpin]\n\t" "clt\n\t" "cp r25, r24\n\t" "breq 4f\n\t" "set\n\t" "sts %[dirpin], r25\n\t"  \
+    "4:\n\t"  \
+    "lds r24, %[iv1]\n\t" "sts %[t], r24\n\t" "lds r24, %[iv1]+1\n\t" "sts %[t]+1, r24\n\t"  \
+    "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t" "movw r30, r26\n\t"  \
+    "lds r24, %[iv1]+2\n\t" "add r26, r24\n\t" "lds r24, %[iv1]+3\n\t" "adc r27, r24\n\t"  \
+    "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"  \
+    "in r24, 0x2B\n\t" "sbrc r24, %[bb]\n\t" "rjmp 20b\n\t"  \
+    "lds r24, %[iv1]\n\t" "lds r25, %[add1]\n\t" "add r24, r25\n\t" "sts %[iv1], r24\n\t"  \
+    "lds r24, %[iv1]+1\n\t" "lds r25, %[add1]+1\n\t" "adc r24, r25\n\t" "sts %[iv1]+1, r24\n\t"  \
+    "lds r24, %[iv1]+2\n\t" "lds r25, %[add1]+2\n\t" "adc r24, r25\n\t" "sts %[iv1]+2, r24\n\t"  \
+    "lds r24, %[iv1]+3\n\t" "lds r25, %[add1]+3\n\t" "adc r24, r25\n\t" "sts %[iv1]+3, r24\n\t"  \
+    "rjmp 20b\n\t"  \
+    "60:\n\t"  \
+    "lds r24, %[l1]\n\t" "subi r24, 1\n\t" "brcc 9f\n\t"  \
+    "lds r25, %[l1]+1\n\t" "subi r25, 1\n\t" "brcc 8f\n\t" "rjmp 61f\n\t"  \
+    "8: sts %[l1]+1, r25\n\t"  \
+    "9: sts %[l1], r24\n\t"  \
+    "lds r24, %[t]\n\t" "lds r25, %[iv1]\n\t" "add r24, r25\n\t" "sts %[t], r24\n\t"  \
+    "lds r24, %[t]+1\n\t" "lds r25, %[iv1]+1\n\t" "adc r24, r25\n\t" "sts %[t]+1, r24\n\t"  \
+    "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t" "movw r30, r26\n\t"  \
+    "lds r24, %[iv1]+2\n\t" "adc r26, r24\n\t" "lds r24, %[iv1]+3\n\t" "adc r27, r24\n\t"  \
+    "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"  \
+    "in r24, 0x2B\n\t" "sbrc r24, %[bb]\n\t" "rjmp 33b\n\t"  \
+    "lds r24, %[iv1]\n\t" "lds r25, %[add1]\n\t" "add r24, r25\n\t" "sts %[iv1], r24\n\t"  \
+    "lds r24, %[iv1]+1\n\t" "lds r25, %[add1]+1\n\t" "adc r24, r25\n\t" "sts %[iv1]+1, r24\n\t"  \
+    "lds r24, %[iv1]+2\n\t" "lds r25, %[add1]+2\n\t" "adc r24, r25\n\t" "sts %[iv1]+2, r24\n\t"  \
+    "lds r24, %[iv1]+3\n\t" "lds r25, %[add1]+3\n\t" "adc r24, r25\n\t" "sts %[iv1]+3, r24\n\t"  \
+    "rjmp 33b\n\t"  \
+    "61:\n\t"  \
+    "in r24, 0x2A\n\t" "sbrs r24, %[bit]\n\t" "rjmp 11f\n\t"  \
+    "andi r24, ~(%[stg]) & 0xFF\n\t" "out 0x2A, r24\n\t"  \
+    "cbi 0x1E, %[bb]\n\t" "ldi r24, 0\n\t" "sts %[cur], r24\n\t"  \
+    "lds r25, %[dir0]\n\t" "lds r24, %[dirpin]\n\t" "clt\n\t" "cp r25, r24\n\t" "breq 7f\n\t" "set\n\t" "sts %[dirpin], r25\n\t"  \
+    "7:\n\t"  \
+    "lds r24, %[iv0]\n\t" "sts %[t], r24\n\t" "lds r24, %[iv0]+1\n\t" "sts %[t]+1, r24\n\t"  \
+    "lds r26, %[t]+2\n\t" "lds r27, %[t]+3\n\t" "movw r30, r26\n\t"  \
+    "lds r24, %[iv0]+2\n\t" "add r26, r24\n\t" "lds r24, %[iv0]+3\n\t" "adc r27, r24\n\t"  \
+    "sts %[t]+2, r26\n\t" "sts %[t]+3, r27\n\t"  \
+    "in r24, 0x2B\n\t" "sbrc r24, %[bit]\n\t" "rjmp 20b\n\t"  \
+    "lds r24, %[iv0]\n\t" "lds r25, %[add0]\n\t" "add r24, r25\n\t" "sts %[iv0], r24\n\t"  \
+    "lds r24, %[iv0]+1\n\t" "lds r25, %[add0]+1\n\t" "adc r24, r25\n\t" "sts %[iv0]+1, r24\n\t"  \
+    "lds r24, %[iv0]+2\n\t" "lds r25, %[add0]+2\n\t" "adc r24, r25\n\t" "sts %[iv0]+2, r24\n\t"  \
+    "lds r24, %[iv0]+3\n\t" "lds r25, %[add0]+3\n\t" "adc r24, r25\n\t" "sts %[iv0]+3, r24\n\t"  \
+    "rjmp 20b\n\t"  \
+    "11: pop r31\n\t" "pop r30\n\t" "pop r27\n\t" "pop r26\n\t" "pop r25\n\t" "pop r24\n\t" "out __SREG__, r24\n\t" "pop r24\n\t" "jmp __vector_step_general_" #K "\n\t"  \
+    "__step_fill_" #K ":\n\t" "lds r30, %[qp]\n\t" "lds r31, %[qp]+1\n\t" "ldd r25, Z+" XS(SEG_O_FL) "\n\t" "sbrc r25, 3\n\t" "rjmp 9f\n\t" "ldd r26, Z+" XS(SEG_O_CNT) "\n\t" "ldd r27, Z+" XS(SEG_O_CNT) "+1\n\t" "sbiw r26, 1\n\t" "sbic 0x1E, %[bb]\n\t" "rjmp 5f\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_IV) "+0\n\t" "sts %[iv1]+0, r24\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_IV) "+1\n\t" "sts %[iv1]+1, r24\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_IV) "+2\n\t" "sts %[iv1]+2, r24\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_IV) "+3\n\t" "sts %[iv1]+3, r24\n\t"  \
+    "clr r24\n\t" "sbrc r25, 5\n\t" "rjmp 4f\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_ADD) "+0\n\t" "sts %[add1]+0, r24\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_ADD) "+1\n\t" "sts %[add1]+1, r24\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_ADD) "+2\n\t" "sts %[add1]+2, r24\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_ADD) "+3\n\t" "sts %[add1]+3, r24\n\t"  \
+    "rjmp 14f\n\t"  \
+    "4: sts %[add1], r24\n\t" "sts %[add1]+1, r24\n\t" "sts %[add1]+2, r24\n\t" "sts %[add1]+3, r24\n\t"  \
+    "14:\n\t"  \
+    "sts %[l1]+1, r27\n\t" "sts %[l1], r26\n\t" "in r24, 0x2B\n\t" "andi r24, ~(1 << %[bb]) & 0xFF\n\t" "sbrc r25, 5\n\t" "ori r24, 1 << %[bb]\n\t" "out 0x2B, r24\n\t" "andi r25, " XS(SEG_DIRPIN) "\n\t" "sts %[dir1], r25\n\t"  \
+    "rjmp 6f\n\t"  \
+    "5:\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_IV) "+0\n\t" "sts %[iv0]+0, r24\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_IV) "+1\n\t" "sts %[iv0]+1, r24\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_IV) "+2\n\t" "sts %[iv0]+2, r24\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_IV) "+3\n\t" "sts %[iv0]+3, r24\n\t"  \
+    "clr r24\n\t" "sbrc r25, 5\n\t" "rjmp 3f\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_ADD) "+0\n\t" "sts %[add0]+0, r24\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_ADD) "+1\n\t" "sts %[add0]+1, r24\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_ADD) "+2\n\t" "sts %[add0]+2, r24\n\t"  \
+    "ldd r24, Z+" XS(SEG_O_ADD) "+3\n\t" "sts %[add0]+3, r24\n\t"  \
+    "rjmp 13f\n\t"  \
+    "3: sts %[add0], r24\n\t" "sts %[add0]+1, r24\n\t" "sts %[add0]+2, r24\n\t" "sts %[add0]+3, r24\n\t"  \
+    "13:\n\t"  \
+    "sts %[l0]+1, r27\n\t" "sts %[l0], r26\n\t" "in r24, 0x2B\n\t" "andi r24, ~(1 << %[bit]) & 0xFF\n\t" "sbrc r25, 5\n\t" "ori r24, 1 << %[bit]\n\t" "out 0x2B, r24\n\t" "andi r25, " XS(SEG_DIRPIN) "\n\t" "sts %[dir0], r25\n\t"  \
+    "6: in r24, 0x2A\n\t" "ori r24, %[stg]\n\t" "out 0x2A, r24\n\t"  \
+    "adiw r30, " XS(SEG_SIZE) "\n\t" "lds r24, %[next]\n\t" "inc r24\n\t" "cpi r24, " XS(SLOTS) "\n\t" "brne 7f\n\t" "clr r24\n\t" "ldi r30, lo8(%[q0])\n\t" "ldi r31, hi8(%[q0])\n\t"  \
+    "7: sts %[next], r24\n\t" "sts %[qp], r30\n\t" "sts %[qp]+1, r31\n\t"  \
+    "9: ret\n\t"  \
+    :: [l0] "i"(&stepper_rt[K].b[0].left), [iv0] "i"(&stepper_rt[K].b[0].iv),    \
+       [add0] "i"(&stepper_rt[K].b[0].add), [dir0] "i"(&stepper_rt[K].b[0].dir),  \
+       [l1] "i"(&stepper_rt[K].b[1].left), [iv1] "i"(&stepper_rt[K].b[1].iv),    \
+       [add1] "i"(&stepper_rt[K].b[1].add), [dir1] "i"(&stepper_rt[K].b[1].dir),  \
+       [next] "i"(&stepper_rt[K].next), [head] "i"(&stepper_rt[K].head),         \
+       [qp] "i"(&stepper_rt[K].qp), [cur] "i"(&stepper_rt[K].cur),               \
+       [dirpin] "i"(&stepper_rt[K].dirpin), [late] "i"(&stepper_rt[K].late),     \
+       [t] "i"(&stepper_rt[K].t), [q0] "i"(&stepper_rt[K].q[0]),                 \
        [ocr] "i"(&OCR##N##A), [tcnt] "i"(&TCNT##N), [tccrc] "i"(&TCCR##N##C),   \
-       [tifr] "I"(TIFR_IO), [mask] "M"(1 << K),                                 \
-       [bit] "I"(K), [cbit] "I"(K + 3), [tifr_a] "I"(TIFR_A), [tifr_b] "I"(TIFR_B), \
-       [bit_a] "I"(AX), [bit_b] "I"(BX));                                       \
+       [bit] "I"(K), [bb] "I"(K + 3),                                           \
+       [stg] "M"(1 << K),                                                       \
+       [tifr_a] "I"(TIFR_A), [tifr_b] "I"(TIFR_B), [bit_a] "I"(AX), [bit_b] "I"(BX)); \
 }
 
-/* the segment loads the fast handlers left for later (GPIOR1 bit = axis),
- * called with r24-r27 and r30-r31 free */
+/* After the steps: stage one block (the first axis that runs fast with
+ * nothing staged and a segment queued; __step_fill_K copies it if it is
+ * fast): one copy per interrupt at most, after every edge is programmed.
+ * Called with r24-r27, r30-r31 free. */
 void __step_post(void) __attribute__((naked, used, externally_visible));
 void __step_post(void)
 {
     __asm__ __volatile__(
-    "in r24, " XS(0x2A) "\n\t" "sbrc r24, 0\n\t" "call __step_load_0\n\t"
-    "in r24, " XS(0x2A) "\n\t" "sbrc r24, 1\n\t" "call __step_load_1\n\t"
-    "in r24, " XS(0x2A) "\n\t" "sbrc r24, 2\n\t" "call __step_load_2\n\t"
-    "clr r24\n\t" "out " XS(0x2A) ", r24\n\t" "ret\n\t");
+    "in r24, 0x1E\n\t" "in r25, 0x2A\n\t" "com r25\n\t" "and r24, r25\n\t"
+    "sbrs r24, 0\n\t" "rjmp 1f\n\t" "lds r30, %[n0]\n\t" "lds r31, %[h0]\n\t" "cp r30, r31\n\t" "breq 1f\n\t"
+    "jmp __step_fill_0\n\t"
+    "1: sbrs r24, 1\n\t" "rjmp 2f\n\t" "lds r30, %[n1]\n\t" "lds r31, %[h1]\n\t" "cp r30, r31\n\t" "breq 2f\n\t"
+    "jmp __step_fill_1\n\t"
+    "2: sbrs r24, 2\n\t" "rjmp 9f\n\t" "lds r30, %[n2]\n\t" "lds r31, %[h2]\n\t" "cp r30, r31\n\t" "breq 9f\n\t"
+    "jmp __step_fill_2\n\t"
+    "9: ret\n\t"
+    :: [n0] "i"(&stepper_rt[0].next), [h0] "i"(&stepper_rt[0].head),
+       [n1] "i"(&stepper_rt[1].next), [h1] "i"(&stepper_rt[1].head),
+       [n2] "i"(&stepper_rt[2].next), [h2] "i"(&stepper_rt[2].head));
 }
 
 /* the rising edge at tick tk + 1, at least `lead` ticks ahead; checked
@@ -447,15 +470,16 @@ static inline __attribute__((always_inline)) void end_pulse(const struct tregs *
  * after the current one (then WAIT compares lead to it) */
 static uint8_t slow_advance(struct axis_rt *a)
 {
+    struct blk *b = rt_run(a);
     uint64_t T = ((uint64_t)a->th << 32) | a->t;
-    uint64_t I = ((uint64_t)a->ivh << 32) | a->iv;
-    int64_t A = ((int64_t)a->addh << 32) | (uint32_t)a->add;
+    uint64_t I = ((uint64_t)a->ivh << 32) | b->iv;
+    int64_t A = ((int64_t)a->addh << 32) | (uint32_t)b->add;
     uint32_t cur = (uint32_t)(T >> 16);
     T += I;
     I += A;
     a->t = (uint32_t)T;
     a->th = (uint16_t)(T >> 32);
-    a->iv = (uint32_t)I;
+    b->iv = (uint32_t)I;
     a->ivh = (uint16_t)(I >> 32);
     uint32_t nxt = (uint32_t)(T >> 16);
     if (nxt - cur < FAR)
@@ -472,33 +496,53 @@ static uint32_t load_exact(struct axis_rt *a, const struct seg *s, uint32_t anch
     uint64_t I = ((uint64_t)s->ivh << 32) | s->iv;
     int64_t A = ((int64_t)s->addh << 32) | (uint32_t)s->add;
     uint64_t T = ((uint64_t)anchor << 16) + I;
+    struct blk *b = rt_run(a);
     I += A;
     a->t = (uint32_t)T;
     a->th = (uint16_t)(T >> 32);
-    a->iv = (uint32_t)I;
+    b->iv = (uint32_t)I;
     a->ivh = (uint16_t)(I >> 32);
-    a->add = s->add;
+    b->add = s->add;
     a->addh = s->addh;
-    a->left = s->count - 1;
+    b->left = s->count - 1;
     a->slow = s->flags & SEG_SLOW;
     return (uint32_t)(T >> 16);
 }
 
-/* the fast-path bit of axis k, and its constant-rate bit (k + 3: the
- * segment's add is 0, the fast path skips iv += add) */
+/* forget the block staged for axis k (GPIOR1 bit k): staging took its
+ * segment's slot (`next` is past it), so give the slot back */
+static void unstage(uint8_t k)
+{
+    if (GPIOR1 & _BV(k)) {
+        struct axis_rt *a = &stepper_rt[k];
+        GPIOR1 &= ~_BV(k);
+        rt_set_next(a, a->next == 0 ? SLOTS - 1 : a->next - 1);
+    }
+}
+
+/* the fast-path bit of axis k (GPIOR0 bit k), and the constant-rate bit of
+ * its running block (GPIOR2 bit k + 3 * block: add = 0, the fast path skips
+ * iv += add) */
 static void set_fast(uint8_t k, uint8_t on)
 {
-    if (on && stepper_rt[k].add == 0)
-        GPIOR0 |= _BV(k) | _BV(k + 3);
-    else if (on)
-        GPIOR0 = (GPIOR0 & ~_BV(k + 3)) | _BV(k);
-    else
+    struct axis_rt *a = &stepper_rt[k];
+    uint8_t cb = _BV(k + 3 * a->cur);
+    if (on) {
+        if (rt_run(a)->add == 0)
+            GPIOR2 |= cb;
+        else
+            GPIOR2 &= ~cb;
+        GPIOR0 |= _BV(k);
+    } else {
         GPIOR0 &= ~_BV(k);
+        unstage(k);             /* staged only while fast */
+    }
 }
 
 static inline __attribute__((always_inline)) void step_general(uint8_t k)
 {
     struct axis_rt *a = &stepper_rt[k];
+    struct blk *b = rt_run(a);
     const struct tregs *r = &TR[k];
     if (a->mode == RT_WAIT) {
         if (a->wtarget - a->wcp < FAR) {        /* near: arm the rising edge */
@@ -519,15 +563,16 @@ static inline __attribute__((always_inline)) void step_general(uint8_t k)
         goto stop;
     }
     uint8_t far = 0, lead = 4, dir = 0;
-    if (a->left) {
-        a->left--;
+    if (b->left) {
+        b->left--;
         if (a->slow) {
             far = slow_advance(a);
         } else {
-            a->t += a->iv;
-            a->iv += a->add;
+            a->t += b->iv;
+            b->iv += b->add;
         }
     } else {
+        unstage(k);                             /* taken from the ring here */
         uint8_t i = a->next;
         if (i == a->head) {                     /* nothing more: stop after this pulse */
 stop:
@@ -560,9 +605,9 @@ stop:
             }
         } else {                                /* anchor = the tick of this edge (fraction dropped) */
             a->t = (a->t & 0xFFFF0000UL) + s->iv;
-            a->iv = s->iv + s->add;
-            a->add = s->add;
-            a->left = s->count - 1;
+            b->iv = s->iv + s->add;
+            b->add = s->add;
+            b->left = s->count - 1;
             a->slow = 0;
         }
     }
@@ -615,6 +660,9 @@ void board_step_start(uint8_t k, uint32_t anchor)
         a->dirpin = lvl;
         board_dir(k, lvl ? 1 : 0);
     }
+    set_fast(k, 0);
+    a->cur = 0;                 /* block A runs, nothing staged */
+    GPIOR0 &= ~_BV(k + 3);
     uint32_t first = load_exact(a, s, anchor);
     a->halt = 0;
     uint32_t now = board_clock();
@@ -639,11 +687,27 @@ uint8_t board_step_risen(uint8_t k)
     return (*TR[k].tifr & OCF) ? 1 : 0;
 }
 
+uint8_t board_step_snapshot(uint8_t k, uint16_t *left, uint8_t *next)
+{
+    struct axis_rt *a = &stepper_rt[k];
+    volatile uint8_t *tifr = TR[k].tifr;
+    __asm__ __volatile__("" : "+e"(a), "+e"(tifr));     /* addresses first: the section is loads only */
+    uint8_t s = SREG;
+    cli();
+    uint8_t cur = a->cur, nx = a->next, mode = a->mode, f = *tifr, staged = GPIOR1;
+    uint16_t l0 = a->b[0].left, l1 = a->b[1].left;
+    __asm__ __volatile__("" ::: "memory");
+    SREG = s;
+    *left = cur ? l1 : l0;
+    *next = (staged & _BV(k)) ? (nx == 0 ? SLOTS - 1 : nx - 1) : nx;   /* as if the staged slot were not taken */
+    return mode == RT_WAIT || (mode == RT_STEP && !(f & OCF));
+}
+
 /* no step of the running segment after the one programmed (interrupts disabled) */
 void board_step_cut(uint8_t k)
 {
-    stepper_rt[k].left = 0;
-    set_fast(k, 0);
+    rt_run(&stepper_rt[k])->left = 0;
+    set_fast(k, 0);             /* and nothing staged: the general handler takes what follows */
 }
 
 static inline __attribute__((always_inline)) uint8_t cancel_axis(uint8_t k)
@@ -665,7 +729,7 @@ static inline __attribute__((always_inline)) uint8_t cancel_axis(uint8_t k)
     }
     *r->timsk &= ~OCIE;
     a->mode = RT_IDLE;
-    a->left++;                  /* the programmed step did not happen (the count of steps made stays right) */
+    rt_run(a)->left++;          /* the programmed step did not happen (the count of steps made stays right) */
     a->event |= EV_EMPTY;
     return 0;
 }
@@ -758,6 +822,7 @@ void board_init(void)
     OCR5A = MS_TICKS - 1;
     TIMSK5 = _BV(OCIE5A);
     GPIOR0 = 0;                 /* the step interrupts' fast-path bits */
-    GPIOR1 = 0;                 /* and their segment loads left for later */
+    GPIOR1 = 0;                 /* staged blocks, block switches to finish */
+    GPIOR2 = 0;                 /* constant-rate bits of the blocks */
     set_sleep_mode(SLEEP_MODE_IDLE);
 }

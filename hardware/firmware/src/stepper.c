@@ -57,15 +57,15 @@ static int32_t signed_count(uint8_t flags, uint32_t n)
 
 /* steps executed: the running segment's start + count - left, less the
  * programmed edge while it has not risen.  Only the snapshot needs the
- * interrupts off (the slots change only here, in the main loop). */
+ * interrupts off (the slots change only here, in the main loop): the board
+ * takes it in a few cycles (a long interrupts-off section here delays the
+ * step interrupts). */
 static uint32_t exec_now(uint8_t k, uint8_t *pending)
 {
     const struct axis_rt *a = &stepper_rt[k];
-    irqstate_t st = board_irq_save();
-    uint8_t next = a->next, mode = a->mode;
-    uint16_t left = a->left;
-    uint8_t pend = mode == RT_WAIT || (mode == RT_STEP && !board_step_risen(k));
-    board_irq_restore(st);
+    uint16_t left;
+    uint8_t next;
+    uint8_t pend = board_step_snapshot(k, &left, &next);
     const struct seg *s = &a->q[next == 0 ? SLOTS - 1 : next - 1];
     *pending = pend;
     return s->start + s->count - left - pend;
@@ -136,10 +136,10 @@ uint16_t stepper_depth(uint8_t k)
 uint16_t stepper_queued(uint8_t k)
 {
     account(k);
-    irqstate_t s = board_irq_save();
-    uint8_t n = span(stepper_rt[k].next, stepper_rt[k].head);
-    board_irq_restore(s);
-    return n;
+    uint16_t left;
+    uint8_t next;               /* a staged segment counts as queued (as before it runs) */
+    board_step_snapshot(k, &left, &next);
+    return span(next, stepper_rt[k].head);
 }
 
 uint8_t stepper_active(uint8_t k)
@@ -368,7 +368,7 @@ static void decelerate_axis(uint8_t k)
     c->armed = 0;
     irqstate_t st = board_irq_save();
     uint8_t mode = a->mode;
-    uint32_t iv = a->iv;
+    uint32_t iv = rt_run(a)->iv;
     uint16_t ivh = a->ivh;
     uint8_t slow = a->slow;
     board_irq_restore(st);
@@ -420,7 +420,7 @@ static void decelerate_axis(uint8_t k)
         account(k);
         a->head = a->next;
         truncate_runs(k, f->exec);
-        a->left = 0;
+        rt_run(a)->left = 0;
     }
     int32_t p1 = position_after_pushed(k);
     uint16_t total = 0;
@@ -466,7 +466,7 @@ void stepper_halt(void)
         account(k);
         stepper_rt[k].head = stepper_rt[k].next;
         truncate_runs(k, f->exec);
-        stepper_rt[k].left = 0;
+        rt_run(&stepper_rt[k])->left = 0;
         f->final_pushed = 1;
         axis_cfg[k].armed = 0;
         axis_cfg[k].planned = position_after_pushed(k);

@@ -46,18 +46,31 @@ struct seg {
     uint32_t start;                  /* index of its first step in the axis's step stream */
 };
 
-/* The interrupt's state of one axis.  In RT_STEP the compare unit holds the
- * rising edge at tick (t >> 16); after it come `left` more steps of the
- * current segment (the one in the slot before `next`).  `next` is the ring
- * slot the interrupt takes next, `head` the slot the main loop fills next:
- * next == head is an empty queue.  The steps executed need no counter in the
- * interrupt: they are that segment's start + count - left, less one while
- * the programmed edge has not risen (stepper.c exec_now). */
-struct axis_rt {
-    uint32_t t;                      /* Q16 time of the programmed rising edge (low 32 bits) */
-    uint32_t iv;                     /* Q16 interval to the step after it */
+/* One running state of an axis's fast steps: the Q16 interval to the step
+ * after the programmed one, its change per step, and the steps left after
+ * it.  Each axis has two: one runs the current segment, the other is staged
+ * with the next segment beforehand (the board's interrupt, at a time it has
+ * to spare), so that a segment change is a switch of block, not a load. */
+struct blk {
+    uint32_t iv;
     int32_t add;
     uint16_t left;
+    uint8_t dir;                     /* staged: SEG_DIRPIN or 0, the DIR level of its segment */
+};
+
+/* The interrupt's state of one axis.  In RT_STEP the compare unit holds the
+ * rising edge at tick (t >> 16); after it come `left` more steps (of the
+ * running block, b[cur]) of the current segment (the one in the slot before
+ * `next`).  `next` is the ring slot the interrupt takes next, `head` the
+ * slot the main loop fills next: next == head is an empty queue.  A staged
+ * block holds q[next] and does not advance `next` until it runs.  The steps
+ * executed need no counter in the interrupt: they are that segment's
+ * start + count - left, less one while the programmed edge has not risen
+ * (stepper.c exec_now). */
+struct axis_rt {
+    uint32_t t;                      /* Q16 time of the programmed rising edge (low 32 bits) */
+    struct blk b[2];
+    volatile uint8_t cur;            /* the running block */
     volatile uint16_t late;          /* rising edges that could not be placed on their tick */
     volatile uint8_t mode;           /* compare unit: idle / next compare is a step / is a wait */
     volatile uint8_t event;
@@ -75,6 +88,9 @@ struct axis_rt {
 };
 
 extern struct axis_rt stepper_rt[3];
+
+/* the running block (interrupts disabled, or in the interrupt) */
+static inline struct blk *rt_run(struct axis_rt *a) { return &a->b[a->cur]; }
 
 static inline uint8_t slot_next(uint8_t i) { return (uint8_t)(i + 1) == SLOTS ? 0 : i + 1; }
 
