@@ -13,7 +13,11 @@ It builds a variant of the firmware with the rate limits lifted
 (build/measure/, MAX_RATE_AXIS=200000) so that the board accepts the probe
 rates; everything else is the shipped firmware.
 
-usage: python3 hardware/firmware/sim/measure.py [--seconds 0.4] [--share-rate 34800]
+With --add A the segments accelerate and decelerate in turn (interval
+change +A, -A, ... in Q12 per step: the step handler also sums the interval),
+the heavier case; A = 1 changes the rate by ~2 % over a 4096-step segment.
+
+usage: python3 hardware/firmware/sim/measure.py [--seconds 0.4] [--share-rate 34800] [--add 0]
 """
 from __future__ import annotations
 
@@ -60,7 +64,12 @@ def _segments(rate: float, seconds: float) -> list:
     return out
 
 
-def run_load(elf, harness, rate: float, seconds: float, extra=(), axes=3) -> dict:
+def _add(i: int, add: int) -> int:
+    """Interval change per step of segment i (alternating sign: the rate stays near `rate`)."""
+    return add if i % 2 == 0 else -add
+
+
+def run_load(elf, harness, rate: float, seconds: float, extra=(), axes=3, add: int = 0) -> dict:
     """One run of three axes at `rate` steps/s each: exactness, faults and the interrupt profile."""
     with tempfile.TemporaryDirectory() as tmp:
         log, stats = Path(tmp) / "edges.txt", Path(tmp) / "stats.json"
@@ -86,7 +95,7 @@ def run_load(elf, harness, rate: float, seconds: float, extra=(), axes=3) -> dic
                 items = []
                 for i, (n, interval) in enumerate(segs):
                     final = i == len(segs) - 1
-                    items += [(P.head(k, False, final), n, interval, 0) for k in range(axes)]
+                    items += [(P.head(k, False, final), n, interval, _add(i, add)) for k in range(axes)]
                 for i in range(0, len(items), 12):          # a few segments per frame, as the host does
                     r = req("queue_steps", items=items[i:i + 12])
                     assert r.name == "ack", r
@@ -107,8 +116,8 @@ def run_load(elf, harness, rate: float, seconds: float, extra=(), axes=3) -> dic
         prof = json.loads(stats.read_text())
     expect = []
     t = anchor
-    for n, interval in segs:
-        ticks = P.segment_ticks(t, n, interval, 0)
+    for i, (n, interval) in enumerate(segs):
+        ticks = P.segment_ticks(t, n, interval, _add(i, add))
         expect += [int(x) for x in ticks]
         t = int(ticks[-1])
     exact = True
@@ -127,24 +136,24 @@ def run_load(elf, harness, rate: float, seconds: float, extra=(), axes=3) -> dic
                 isr_share=(isr / max(calls, 1)) * axes * rate / 16e6, load_s=steps_s)
 
 
-def passes(elf, harness, rate: float, seconds: float) -> bool:
+def passes(elf, harness, rate: float, seconds: float, add: int = 0) -> bool:
     """Exact and no fault; an overloaded board (the link lost: the main loop starved) fails."""
     try:
-        r = run_load(elf, harness, rate, seconds)
+        r = run_load(elf, harness, rate, seconds, add=add)
     except (HardwareError, AssertionError):
         return False
     return r["exact"] and r["fault"] == 0
 
 
-def search(elf, harness, seconds: float, lo: float = 4000.0, hi: float = 128000.0) -> float:
+def search(elf, harness, seconds: float, lo: float = 4000.0, hi: float = 128000.0, add: int = 0) -> float:
     """Largest per-axis rate (steps/s, 3 axes together) that runs exactly, to ~3 %."""
-    ok = lo if passes(elf, harness, lo, seconds) else 0.0
+    ok = lo if passes(elf, harness, lo, seconds, add) else 0.0
     if not ok:
         return 0.0
     bad = hi
     while bad / ok > 1.03:
         mid = (ok * bad) ** 0.5
-        if passes(elf, harness, mid, seconds):
+        if passes(elf, harness, mid, seconds, add):
             ok = mid
         else:
             bad = mid
@@ -156,15 +165,17 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=0.4, help="duration of each load (default 0.4 s)")
     ap.add_argument("--share-rate", type=float, default=34_800.0,
                     help="per-axis rate for the CPU share (default 34800: the fast 3RUS circle's peak)")
+    ap.add_argument("--add", type=int, default=0,
+                    help="interval change per step, Q12, alternating in sign per segment (default 0: constant rate)")
     args = ap.parse_args(argv)
     elf, harness = build()
-    best = search(elf, harness, args.seconds)
+    best = search(elf, harness, args.seconds, add=args.add)
     share_rate = min(args.share_rate, best)
-    share = run_load(elf, harness, share_rate, args.seconds)
+    share = run_load(elf, harness, share_rate, args.seconds, add=args.add)
     size = subprocess.run(["avr-size", "-A", str(FW / "build" / "firmware.elf")], capture_output=True,
                           text=True).stdout
     sec = {ln.split()[0]: int(ln.split()[1]) for ln in size.splitlines() if ln.startswith(".")}
-    out = dict(max_rate_axis_3axes=round(best), max_rate_total=round(3 * best),
+    out = dict(add=args.add, max_rate_axis_3axes=round(best), max_rate_total=round(3 * best),
                share_rate_axis=round(share_rate), share_exact=share["exact"],
                isr_cycles_per_step=round(share["isr_cycles_per_step"], 1),
                isr_cpu_share=round(share["isr_share"], 3),

@@ -84,25 +84,28 @@ void board_irq_restore(irqstate_t s) { SREG = s; }
 /* Timer5 has the millisecond tick to itself: simavr re-arms all compares of
  * a timer on every OCR write, and a write that coincides with another
  * compare of the same timer can lose it; the step timers have one compare each. */
-ISR(TIMER5_COMPA_vect, ISR_NOBLOCK)     /* interrupts on at once: a step compare preempts it */
+/* Preemptible around its update (a step compare need not wait for its
+ * register saves); the update itself runs with interrupts off, so two
+ * instances (one preempted for over a millisecond) still add up right. */
+ISR(TIMER5_COMPA_vect, ISR_NOBLOCK)
 {
-    OCR5A += MS_TICKS;                   /* only here */
-    uint32_t base = tick_base + MS_TICKS, ms = millis + 1;
-    cli();                               /* board_clock() (also in the step handler) reads them whole */
-    tick_base = base;
-    millis = ms;
+    cli();
+    OCR5A += MS_TICKS;
+    tick_base += MS_TICKS;
+    millis++;
     sei();
 }
 
 /* ------------------------------------------------------------ UART */
 
-/* a step compare may preempt it once the byte is read (reading UDR0 clears
- * the receive flag: no re-entry; only this handler writes rx_head) */
+/* short: it delays the step interrupts.  (Not preemptible: with a second
+ * byte already in the receiver, reading UDR0 leaves RXC set, and a handler
+ * that re-enabled interrupts would run again inside itself on the same
+ * ring slot.) */
 ISR(USART0_RX_vect)
 {
     uint8_t st = UCSR0A;
     uint8_t b = UDR0;
-    sei();
     uint8_t h = rx_head;
     if (st & _BV(DOR0))
         rx_lost++;

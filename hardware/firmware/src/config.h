@@ -9,9 +9,9 @@
 
 /* STEP pulse width (high time), at least.  The source names no driver
  * timing; 5-phase pulse/direction drivers typically need >= 1-2 us, so 2.5 us
- * is a safe minimum.  The interrupt ends the pulse this many ticks after it
- * starts (2-3 ticks after the rising edge, later when another step interrupt
- * delays it): the pulses are 4-5 us on the pins. */
+ * is a safe minimum.  The step interrupt ends the pulse (a forced compare)
+ * once it is this long, after computing the next step: the pulses are
+ * 4.5-11 us on the pins (longer for the second and third of coinciding axes). */
 #ifndef STEP_PULSE_TICKS
 #define STEP_PULSE_TICKS 5
 #endif
@@ -41,16 +41,17 @@
 #endif
 
 /* Step rates the board sustains (identity), measured in simavr with
- * hardware/firmware/sim/measure.py: three axes stepping on the same ticks
- * ran exactly up to 28 100 steps/s each (84 300 in total; 26 600-29 600
- * before the step interrupts ran coinciding axes from one interrupt in the
- * simulation), stated here with a margin; see docs/firmware.md,
- * "Measured figures". */
+ * hardware/firmware/sim/measure.py, three axes stepping on the same ticks
+ * and changing segment on the same step: exact up to 42 179 steps/s each
+ * at a constant rate (126 536 in total) and up to 33 964 each with
+ * accelerating segments (--add 1: the handler also sums the interval;
+ * 101 892 in total).  Stated for the heavier case, with a margin; see
+ * docs/firmware.md, "Measured figures". */
 #ifndef MAX_RATE_AXIS
-#define MAX_RATE_AXIS 25000UL
+#define MAX_RATE_AXIS 32000UL
 #endif
 #ifndef MAX_RATE_TOTAL
-#define MAX_RATE_TOTAL 75000UL
+#define MAX_RATE_TOTAL 96000UL
 #endif
 
 /* A segment that starts an idle axis must have its first step at least this
