@@ -311,7 +311,8 @@ ISR(VEC, ISR_NAKED)                                                             
     "24: sbis " XS(PINE_IO) ", 4\n\t" "rjmp 27f\n\t"  \
     "sbic %[tifr_a], 1\n\t" "rjmp 40f\n\t"  \
     "26: sbic %[tifr_b], 1\n\t" "rjmp 41f\n\t"  \
-    "27: in r24, 0x1E\n\t" "in r25, 0x2A\n\t" "com r25\n\t" "and r24, r25\n\t" "andi r24, 7\n\t" "breq 1f\n\t"  \
+    "27: sbis " XS(PINE_IO) ", 4\n\t" "rjmp 1f\n\t"  \
+    "in r24, 0x1E\n\t" "in r25, 0x2A\n\t" "com r25\n\t" "and r24, r25\n\t" "andi r24, 7\n\t" "breq 1f\n\t"  \
     "call __step_post\n\t"  \
     "1: pop r31\n\t" "pop r30\n\t" "pop r27\n\t" "pop r26\n\t" "pop r25\n\t" "pop r24\n\t" "out __SREG__, r24\n\t" "pop r24\n\t" "reti\n\t"  \
     "22: lds r24, %[tcnt]\n\t" "lds r25, %[tcnt]+1\n\t" "cp r24, r30\n\t" "cpc r25, r31\n\t" "brmi 22b\n\t" "rjmp 21b\n\t"  \
@@ -402,8 +403,8 @@ ISR(VEC, ISR_NAKED)                                                             
     "sts %[l0]+1, r27\n\t" "sts %[l0], r26\n\t" "in r24, 0x2B\n\t" "andi r24, ~(1 << %[bit]) & 0xFF\n\t" "sbrc r25, 5\n\t" "ori r24, 1 << %[bit]\n\t" "out 0x2B, r24\n\t" "andi r25, " XS(SEG_DIRPIN) "\n\t" "sts %[dir0], r25\n\t"  \
     "6: in r24, 0x2A\n\t" "ori r24, %[stg]\n\t" "out 0x2A, r24\n\t"  \
     "adiw r30, " XS(SEG_SIZE) "\n\t" "lds r24, %[next]\n\t" "inc r24\n\t" "cpi r24, " XS(SLOTS) "\n\t" "brne 7f\n\t" "clr r24\n\t" "ldi r30, lo8(%[q0])\n\t" "ldi r31, hi8(%[q0])\n\t"  \
-    "7: sts %[next], r24\n\t" "sts %[qp], r30\n\t" "sts %[qp]+1, r31\n\t"  \
-    "9: ret\n\t"  \
+    "7: sts %[next], r24\n\t" "sts %[qp], r30\n\t" "sts %[qp]+1, r31\n\t" "ldi r24, 1\n\t" "ret\n\t"  \
+    "9: ldi r24, 0\n\t" "ret\n\t"  \
     :: [l0] "i"(&stepper_rt[K].b[0].left), [iv0] "i"(&stepper_rt[K].b[0].iv),    \
        [add0] "i"(&stepper_rt[K].b[0].add), [dir0] "i"(&stepper_rt[K].b[0].dir),  \
        [l1] "i"(&stepper_rt[K].b[1].left), [iv1] "i"(&stepper_rt[K].b[1].iv),    \
@@ -419,19 +420,23 @@ ISR(VEC, ISR_NAKED)                                                             
 }
 
 /* After the steps: stage one block (the first axis that runs fast with
- * nothing staged and a segment queued; __step_fill_K copies it if it is
- * fast): one copy per interrupt at most, after every edge is programmed.
- * Called with r24-r27, r30-r31 free. */
+ * nothing staged and a fast segment queued; __step_fill_K copies it, or
+ * returns r24 = 0 for a slow one and the next axis is tried): one copy per
+ * interrupt at most, after every edge is programmed, and none while the
+ * estop input is asserted (INT4 waits for it).  Called with r24-r27,
+ * r30-r31 free. */
 void __step_post(void) __attribute__((naked, used, externally_visible));
 void __step_post(void)
 {
     __asm__ __volatile__(
     "in r24, 0x1E\n\t" "in r25, 0x2A\n\t" "com r25\n\t" "and r24, r25\n\t"
     "sbrs r24, 0\n\t" "rjmp 1f\n\t" "lds r30, %[n0]\n\t" "lds r31, %[h0]\n\t" "cp r30, r31\n\t" "breq 1f\n\t"
-    "jmp __step_fill_0\n\t"
-    "1: sbrs r24, 1\n\t" "rjmp 2f\n\t" "lds r30, %[n1]\n\t" "lds r31, %[h1]\n\t" "cp r30, r31\n\t" "breq 2f\n\t"
-    "jmp __step_fill_1\n\t"
-    "2: sbrs r24, 2\n\t" "rjmp 9f\n\t" "lds r30, %[n2]\n\t" "lds r31, %[h2]\n\t" "cp r30, r31\n\t" "breq 9f\n\t"
+    "call __step_fill_0\n\t" "tst r24\n\t" "brne 9f\n\t"
+    "1: in r24, 0x1E\n\t" "in r25, 0x2A\n\t" "com r25\n\t" "and r24, r25\n\t"
+    "sbrs r24, 1\n\t" "rjmp 2f\n\t" "lds r30, %[n1]\n\t" "lds r31, %[h1]\n\t" "cp r30, r31\n\t" "breq 2f\n\t"
+    "call __step_fill_1\n\t" "tst r24\n\t" "brne 9f\n\t"
+    "2: in r24, 0x1E\n\t" "in r25, 0x2A\n\t" "com r25\n\t" "and r24, r25\n\t"
+    "sbrs r24, 2\n\t" "rjmp 9f\n\t" "lds r30, %[n2]\n\t" "lds r31, %[h2]\n\t" "cp r30, r31\n\t" "breq 9f\n\t"
     "jmp __step_fill_2\n\t"
     "9: ret\n\t"
     :: [n0] "i"(&stepper_rt[0].next), [h0] "i"(&stepper_rt[0].head),
@@ -713,40 +718,55 @@ void board_step_cut(uint8_t k)
     set_fast(k, 0);             /* and nothing staged: the general handler takes what follows */
 }
 
-static inline __attribute__((always_inline)) uint8_t cancel_axis(uint8_t k)
+/* stopping an axis at once, first its compare output (the time-critical
+ * part: the estop handler does it for every axis before anything else):
+ * 0 = disconnected, the programmed edge will not come; 1 = a pulse has
+ * risen, its interrupt ends it and stops; 2 = the axis was idle */
+static inline __attribute__((always_inline)) uint8_t cancel_pin(uint8_t k)
 {
     struct axis_rt *a = &stepper_rt[k];
     const struct tregs *r = &TR[k];
-    set_fast(k, 0);
     if (a->mode == RT_IDLE)
-        return 0;
-    if (a->mode == RT_STEP && (*r->tifr & OCF)) {
-        a->halt = 1;            /* rose: its interrupt ends the pulse and stops */
-        return 1;
-    }
+        return 2;
+    if (a->mode == RT_STEP && (*r->tifr & OCF))
+        return 1;               /* rose: its interrupt ends the pulse */
     *r->tccra = 0;
     if (a->mode == RT_STEP && (*r->tifr & OCF)) {
         *r->tccra = COM_TOGGLE; /* rose just now */
-        a->halt = 1;
         return 1;
     }
-    *r->timsk &= ~OCIE;
+    return 0;
+}
+
+/* then its state, as cancel_pin left the output */
+static inline __attribute__((always_inline)) uint8_t cancel_state(uint8_t k, uint8_t pin)
+{
+    struct axis_rt *a = &stepper_rt[k];
+    set_fast(k, 0);
+    if (pin == 2)
+        return 0;
+    if (pin == 1) {
+        a->halt = 1;            /* its interrupt (the general handler) stops after this pulse */
+        return 1;
+    }
+    *TR[k].timsk &= ~OCIE;
     a->mode = RT_IDLE;
     rt_run(a)->left++;          /* the programmed step did not happen (the count of steps made stays right) */
     a->event |= EV_EMPTY;
     return 0;
 }
 
-uint8_t board_step_cancel(uint8_t k) { return cancel_axis(k); }
+uint8_t board_step_cancel(uint8_t k) { return cancel_state(k, cancel_pin(k)); }
 
 /* the estop input: stop pulsing at once (inline, no calls: the compare
  * units are disconnected within a few dozen cycles); the main loop latches
  * the fault */
 ISR(INT4_vect)
 {
-    cancel_axis(0);
-    cancel_axis(1);
-    cancel_axis(2);
+    uint8_t p0 = cancel_pin(0), p1 = cancel_pin(1), p2 = cancel_pin(2);
+    cancel_state(0, p0);
+    cancel_state(1, p1);
+    cancel_state(2, p2);
     estop_edge = 1;
     wake = 1;
 }

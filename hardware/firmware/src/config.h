@@ -42,16 +42,16 @@
 
 /* Step rates the board sustains (identity), measured in simavr with
  * hardware/firmware/sim/measure.py, three axes stepping on the same ticks
- * and changing segment on the same step: exact up to 42 179 steps/s each
- * at a constant rate (126 536 in total) and up to 33 964 each with
+ * and changing segment on the same step: exact up to 41 052 steps/s each
+ * at a constant rate (123 156 in total) and up to 33 057 each with
  * accelerating segments (--add 1: the handler also sums the interval;
- * 101 892 in total).  Stated for the heavier case, with a margin; see
+ * 99 170 in total).  Stated for the heavier case, with a margin; see
  * docs/firmware.md, "Measured figures". */
 #ifndef MAX_RATE_AXIS
-#define MAX_RATE_AXIS 32000UL
+#define MAX_RATE_AXIS 30000UL
 #endif
 #ifndef MAX_RATE_TOTAL
-#define MAX_RATE_TOTAL 96000UL
+#define MAX_RATE_TOTAL 90000UL
 #endif
 
 /* A segment that starts an idle axis must have its first step at least this
