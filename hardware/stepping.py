@@ -277,8 +277,8 @@ def _crossings(pc: _Pieces):
     cr[0] -= level                                        # solve p(s) = 0
     span_x, span_s = xb - xa, sb - sa
     ok_p = span_x != 0
-    safe = np.where(ok_p, span_x, 1.0)
-    u = (level - xa[rep]) / safe[rep]
+    inv = 1.0 / np.where(ok_p, span_x, 1.0)              # a product per step, not a division (as the kernel)
+    u = (level - xa[rep]) * inv[rep]
     v = 1.0 - u
     H = u + u * v * (pc.m0[rep] * v - pc.m1[rep] * u)      # = 3u² - 2u³ + μ0 u v² - μ1 u² v
     lo, hi = sa[rep], sb[rep]

@@ -110,7 +110,7 @@ def ideal(cx, d, piece, sa, sb, t_knots, h, xk, use_xk, tbuf, dbuf):
     M = piece.size
     xa, xb, na = np.empty(M), np.empty(M), np.empty(M)
     n, sgn = np.empty(M, np.int64), np.empty(M, np.int64)
-    safe, m0, m1, span_s = np.empty(M), np.empty(M), np.empty(M), np.empty(M)
+    inv, m0, m1, span_s = np.empty(M), np.empty(M), np.empty(M), np.empty(M)
     t0, hp = np.empty(M), np.empty(M)
     ext_t, ext_x = np.empty(M + 1), np.empty(M + 1)
     total = 0
@@ -136,7 +136,7 @@ def ideal(cx, d, piece, sa, sb, t_knots, h, xk, use_xk, tbuf, dbuf):
         dxb = _polyval(d, p, sb[i], 4)
         span_x = b - a
         span_s[i] = sb[i] - sa[i]
-        safe[i] = span_x if span_x != 0 else 1.0
+        inv[i] = 1.0 / (span_x if span_x != 0 else 1.0)
         m0[i] = _clip03(_fdiv(span_x / dxa if dxa != 0 else 3.0, span_s[i])) - 1.0
         m1[i] = _clip03(_fdiv(span_x / dxb if dxb != 0 else 3.0, span_s[i])) - 1.0
     ext_t[M], ext_x[M] = t_knots[t_knots.size - 1], xb[M - 1]
@@ -146,12 +146,12 @@ def ideal(cx, d, piece, sa, sb, t_knots, h, xk, use_xk, tbuf, dbuf):
     times, dirs = tbuf[:total], dbuf[:total]
     code = 0
     if total:
-        code = crossings(cx, piece, na, sgn, n, xa, safe, m0, m1, sa, sb, span_s, t0, hp, times, dirs)
+        code = crossings(cx, piece, na, sgn, n, xa, inv, m0, m1, sa, sb, span_s, t0, hp, times, dirs)
     return (times, dirs, xa[0], xb[M - 1], ext_x[kmin], ext_x[kmax], ext_t[kmin], ext_t[kmax], code)
 
 
 @njit(cache=True, nogil=True)
-def crossings(cx, piece, na, sgn, n, xa, safe, m0, m1, sa, sb, span_s, t0, h, times, dirs):
+def crossings(cx, piece, na, sgn, n, xa, inv, m0, m1, sa, sb, span_s, t0, h, times, dirs):
     """Half-integer crossings of the monotone pieces: Hermite guess of s(x) + one Newton step.
 
     Piece i (coefficients cx[piece[i]] in s, value xa[i] at sa[i]) carries n[i] steps
@@ -170,7 +170,7 @@ def crossings(cx, piece, na, sgn, n, xa, safe, m0, m1, sa, sb, span_s, t0, h, ti
         p = piece[i]
         tv, dv = times[k:k + n[i]], dirs[k:k + n[i]]
         _guess_and_step(cx[p, 0], cx[p, 1], cx[p, 2], cx[p, 3], cx[p, 4], cx[p, 5], na[i], sgn[i], xa[i],
-                        safe[i], m0[i], m1[i], sa[i], sb[i], span_s[i], t0[i], h[i], tv, dv)
+                        inv[i], m0[i], m1[i], sa[i], sb[i], span_s[i], t0[i], h[i], tv, dv)
         for kk in range(n[i]):                      # while the piece is in cache: the unsettled (dirs 0, times: s)
             if dv[kk] == 0:
                 s2 = _second_step(cx, p, na[i] + sgn[i] * (kk + 0.5), tv[kk], sa[i], sb[i])
@@ -219,7 +219,7 @@ def _ordered(times, a, b):
 
 
 @njit(cache=True, nogil=True)
-def _guess_and_step(c0, c1, c2, c3, c4, c5, na_i, sg, xa_i, safe_i, m0_i, m1_i, lo, hi, span, t0_i, h_i, tv, dv):
+def _guess_and_step(c0, c1, c2, c3, c4, c5, na_i, sg, xa_i, inv_i, m0_i, m1_i, lo, hi, span, t0_i, h_i, tv, dv):
     """The steps of one piece; a straight loop (no early exit, no call), so that it vectorises.
 
     Settled steps get their time and direction, unsettled ones direction 0 and their s.
@@ -227,7 +227,7 @@ def _guess_and_step(c0, c1, c2, c3, c4, c5, na_i, sg, xa_i, safe_i, m0_i, m1_i, 
     dr = np.int8(sg)
     for kk in range(tv.size):
         level = na_i + sg * (kk + 0.5)
-        u = (level - xa_i) / safe_i
+        u = (level - xa_i) * inv_i                  # inv_i = 1 / the piece's span in x
         v = 1.0 - u
         H = u + u * v * (m0_i * v - m1_i * u)
         s = lo + span * H
