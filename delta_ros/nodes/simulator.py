@@ -330,6 +330,7 @@ class SimulatorNode(Node):
     # -- commands ---------------------------------------------------------------------
     def _on_command(self, msg) -> None:
         """A command: its serialized bytes (the subscription is raw, see ``cdr``) or a Float64MultiArray."""
+        received = time.perf_counter()      # the loop latency ends here, before its parsing
         try:
             tau = np.array(float_array(cdr.float64_array_data(msg), 3, "data"))   # a copy: bytes are read-only
         except MessageError as exc:
@@ -337,13 +338,13 @@ class SimulatorNode(Node):
             return
         self.commands += 1
         self.tau = tau
-        self._last_command_wall = time.perf_counter()
+        self._last_command_wall = received
         if self.braked:
             self.braked = False
             self.get_logger().info(f"first command at t = {self.sim_time_s:.6f} s: brakes released")
         if self.cfg.clock == "wall":
             self._tau_values = tuple(tau.tolist())
-            self.timing.command_received(self._tau_values, time.perf_counter())
+            self.timing.command_received(self._tau_values, received)
             self._got_command = True
             # the rest of the cycle's work, now that the loop waits for the next tick
             self._flush_pose()
