@@ -215,6 +215,8 @@ def main(argv=None) -> int:
     d.mkdir(parents=True, exist_ok=True)
     (d / "ros_bench.json").write_text(json.dumps(out, indent=2))
     print(f"  wrote {d / 'ros_bench.json'}")
+    if a.only is not None:
+        return 0                      # the plot needs every case
     try:
         _plot(out, d / "ros_bench_latency.png")
         print(f"  wrote {d / 'ros_bench_latency.png'}")
