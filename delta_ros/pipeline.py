@@ -237,8 +237,13 @@ class Pipeline:
                       and self._matched("inverse_kinematics", "joint_trajectory"), 30.0,
                       "the nodes to subscribe to the trajectories")
         if self.opts.processes:
-            # the producers are child processes too: their own matching cannot be seen from here
-            self.spin_for(1.0)
+            # the producers are child processes too: their matching cannot be seen from here, and
+            # their graph may lag this one; they wait for the subscriptions this graph shows
+            for producer, topic in (("trajectory_generator", "platform_trajectory"),
+                                    ("inverse_kinematics", "joint_trajectory")):
+                if producer in self.nodes and producer not in self.in_process:
+                    n = len(self.monitor.get_subscriptions_info_by_topic(topic))
+                    self.set_parameter(producer, "min_subscribers", n)
         self.trigger("trajectory_generator/start")
         if want["platform_trajectory"]:
             self.wait_for(lambda: self.monitor.joint_trajectories, 60.0, "the joint trajectory")
@@ -345,6 +350,16 @@ class Pipeline:
         res = self._call(ChangeState, f"{node}/change_state", ChangeState.Request(transition=Transition(id=ids[label])),
                          timeout, (f"{node}/change_state", f"the {label} transition of {node}"))
         return bool(res.success)
+
+    def set_parameter(self, node: str, name: str, value, timeout: float = 30.0) -> None:
+        """Set one parameter of a node of the run (rcl_interfaces/SetParameters); RunError if refused."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+        req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+        res = self._call(SetParameters, f"{node}/set_parameters", req, timeout,
+                         (f"{node}/set_parameters", f"the answer of {node}/set_parameters"))
+        if not res.results[0].successful:
+            raise RunError(f"{node} refused {name} = {value!r}: {res.results[0].reason}")
 
     def lifecycle_state(self, node: str, timeout: float = 30.0) -> str:
         """The current lifecycle state of a managed node ('unconfigured', 'inactive', 'active', ...)."""

@@ -36,19 +36,21 @@ def subscription_qos(depth: int = 10) -> QoSProfile:
     return control_qos(depth)
 
 
-def wait_until_matched(node, pub, timeout_s: float = 2.0) -> bool:
+def wait_until_matched(node, pub, timeout_s: float = 2.0, minimum: int = 0) -> bool:
     """Before publishing a trajectory: wait (≤ ``timeout_s``) until ``pub`` has matched every
-    subscription the ROS graph shows on its topic; True if it has.
+    subscription the ROS graph shows on its topic, and at least ``minimum``; True if it has.
 
-    The graph comes from discovery messages and can run ahead of the DDS match.  A volatile
-    subscription that the graph shows but this writer has not matched yet would lose the
-    sample for good (seen between two child processes on a loaded machine: the runner waited
-    60 s for a joint trajectory that had gone out before the IK node was matched).  The wait
-    polls DDS state, not the executor, and is over at once in the usual case.
+    The graph comes from discovery messages and can run ahead of the DDS match, or behind it:
+    a volatile subscription this writer has not matched yet would lose the sample for good
+    (seen between two child processes on a loaded machine: the runner waited 60 s for a joint
+    trajectory that had gone out before its reader was matched).  ``minimum`` is the count a
+    caller knows from elsewhere (the runner's own graph: the node's ``min_subscribers``
+    parameter).  The wait polls DDS state, not the executor, and is over at once in the usual
+    case.
     """
     import time
     end = time.monotonic() + timeout_s
-    while pub.get_subscription_count() < node.count_subscribers(pub.topic_name):
+    while pub.get_subscription_count() < max(minimum, node.count_subscribers(pub.topic_name)):
         if time.monotonic() > end:
             return False
         time.sleep(0.002)

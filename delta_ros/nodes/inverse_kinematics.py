@@ -41,6 +41,8 @@ class InverseKinematicsNode(Node):
             Param("frame_id", "base", "frame the platform trajectory must be given in "
                   "('' accepts any)"),
             Param("refuse_stale", True, "refuse a trajectory whose last point is already in the past"),
+            Param("min_subscribers", 0, "publish a trajectory only once this many subscriptions are "
+                  "matched (waits at most 5 s; 0: those the ROS graph shows, at most 2 s)", low=0, high=1000),
         ], lambda v: load_robot(v["robot"]), self._apply)
         self.pub = self.create_publisher(JointTrajectory, "joint_trajectory", latched_qos())
         self.diag_pub = self.create_publisher(DiagnosticArray, dg.TOPIC, 10)
@@ -106,7 +108,8 @@ class InverseKinematicsNode(Node):
         out = joint_trajectory_msg(names, pts.start_ns, pts.t_ns, ik.q,
                                    None if pts.dx is None else ik.dq,
                                    None if pts.ddx is None else ik.ddq, frame_id=msg.header.frame_id)
-        wait_until_matched(self, self.pub)
+        m = self.params["min_subscribers"]   # a count known from elsewhere is worth a longer wait
+        wait_until_matched(self, self.pub, 5.0 if m else 2.0, m)
         self.pub.publish(out)
         self.published += 1
         self._diag(dg.OK, f"trajectory of {pts.t_ns.size} points converted",

@@ -175,6 +175,8 @@ class TrajectoryGeneratorNode(Node):
                   "if one already is)"),
             Param("goal_hold_s", 0.1, "a goal waits until the motion before it has ended this long "
                   "ago (on this node's clock, which may lag the controller's)", low=0.0, high=60.0),
+            Param("min_subscribers", 0, "publish a trajectory only once this many subscriptions are "
+                  "matched (waits at most 5 s; 0: those the ROS graph shows, at most 2 s)", low=0, high=1000),
         ], build_config, self._apply)
         self.pub = self.create_publisher(MultiDOFJointTrajectory, "platform_trajectory", latched_qos())
         self.create_subscription(PointStamped, "platform_goal", self._on_goal, control_qos())
@@ -209,7 +211,9 @@ class TrajectoryGeneratorNode(Node):
         if self._await_timer is not None:        # started by hand before anyone listened
             self.destroy_timer(self._await_timer)
             self._await_timer = None
-        wait_until_matched(self, self.pub)          # before t0 is read: the wait may take a moment
+        # before t0 is read: the wait may take a moment
+        m = self.params["min_subscribers"]   # a count known from elsewhere is worth a longer wait
+        wait_until_matched(self, self.pub, 5.0 if m else 2.0, m)
         cfg = self.cfg
         now = self.get_clock().now().nanoseconds
         t0 = now + cfg.start_delay_ns if path is None else now
