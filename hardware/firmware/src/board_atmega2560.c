@@ -280,6 +280,27 @@ _Static_assert(STEP_PULSE_TICKS >= 1 && STEP_PULSE_TICKS <= 63 && DIR_SETUP_TICK
  * ever and no step would be run inline in the simulation.) */
 #define PINE_IO 0x0C
 _Static_assert(_SFR_IO_ADDR(PINE) == PINE_IO && PE4 == 4, "PINE for the step handler's assembly");
+/* Copy the segment at Z (flags in r25, count - 1 in r26:27) into running
+ * block N: iv, add (0 when its constant-rate bit is set), left, DIR level,
+ * and the block's constant-rate bit CB in GPIOR2.  LC/LE: local labels. */
+#define FILL_BLOCK(N, LC, LE, CB)                                                              \
+    "ldd r24, Z+" XS(SEG_O_IV) "+0\n\t" "sts %[iv" N "]+0, r24\n\t"                              \
+    "ldd r24, Z+" XS(SEG_O_IV) "+1\n\t" "sts %[iv" N "]+1, r24\n\t"                              \
+    "ldd r24, Z+" XS(SEG_O_IV) "+2\n\t" "sts %[iv" N "]+2, r24\n\t"                              \
+    "ldd r24, Z+" XS(SEG_O_IV) "+3\n\t" "sts %[iv" N "]+3, r24\n\t"                              \
+    "clr r24\n\t" "sbrc r25, 5\n\t" "rjmp " LC "f\n\t"                                           \
+    "ldd r24, Z+" XS(SEG_O_ADD) "+0\n\t" "sts %[add" N "]+0, r24\n\t"                            \
+    "ldd r24, Z+" XS(SEG_O_ADD) "+1\n\t" "sts %[add" N "]+1, r24\n\t"                            \
+    "ldd r24, Z+" XS(SEG_O_ADD) "+2\n\t" "sts %[add" N "]+2, r24\n\t"                            \
+    "ldd r24, Z+" XS(SEG_O_ADD) "+3\n\t" "sts %[add" N "]+3, r24\n\t"                            \
+    "rjmp " LE "f\n\t"                                                                         \
+    LC ": sts %[add" N "], r24\n\t" "sts %[add" N "]+1, r24\n\t" "sts %[add" N "]+2, r24\n\t"      \
+    "sts %[add" N "]+3, r24\n\t"                                                                \
+    LE ":\n\t"                                                                                  \
+    "sts %[l" N "]+1, r27\n\t" "sts %[l" N "], r26\n\t" "in r24, 0x2B\n\t"                        \
+    "andi r24, ~(1 << %[" CB "]) & 0xFF\n\t" "sbrc r25, 5\n\t" "ori r24, 1 << %[" CB "]\n\t"       \
+    "out 0x2B, r24\n\t" "andi r25, " XS(SEG_DIRPIN) "\n\t" "sts %[dir" N "], r25\n\t"
+
 #define STEP_FAST(K, N, VEC, TIFR_IO, AX, TIFR_A, BX, TIFR_B)                   \
 ISR(VEC, ISR_NAKED)                                                             \
 {                                                                               \
@@ -373,34 +394,10 @@ ISR(VEC, ISR_NAKED)                                                             
     "rjmp 20b\n\t"  \
     "11: pop r31\n\t" "pop r30\n\t" "pop r27\n\t" "pop r26\n\t" "pop r25\n\t" "pop r24\n\t" "out __SREG__, r24\n\t" "pop r24\n\t" "jmp __vector_step_general_" #K "\n\t"  \
     "__step_fill_" #K ":\n\t" "lds r30, %[qp]\n\t" "lds r31, %[qp]+1\n\t" "ldd r25, Z+" XS(SEG_O_FL) "\n\t" "sbrc r25, 3\n\t" "rjmp 9f\n\t" "ldd r26, Z+" XS(SEG_O_CNT) "\n\t" "ldd r27, Z+" XS(SEG_O_CNT) "+1\n\t" "sbiw r26, 1\n\t" "sbic 0x1E, %[bb]\n\t" "rjmp 5f\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_IV) "+0\n\t" "sts %[iv1]+0, r24\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_IV) "+1\n\t" "sts %[iv1]+1, r24\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_IV) "+2\n\t" "sts %[iv1]+2, r24\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_IV) "+3\n\t" "sts %[iv1]+3, r24\n\t"  \
-    "clr r24\n\t" "sbrc r25, 5\n\t" "rjmp 4f\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_ADD) "+0\n\t" "sts %[add1]+0, r24\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_ADD) "+1\n\t" "sts %[add1]+1, r24\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_ADD) "+2\n\t" "sts %[add1]+2, r24\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_ADD) "+3\n\t" "sts %[add1]+3, r24\n\t"  \
-    "rjmp 14f\n\t"  \
-    "4: sts %[add1], r24\n\t" "sts %[add1]+1, r24\n\t" "sts %[add1]+2, r24\n\t" "sts %[add1]+3, r24\n\t"  \
-    "14:\n\t"  \
-    "sts %[l1]+1, r27\n\t" "sts %[l1], r26\n\t" "in r24, 0x2B\n\t" "andi r24, ~(1 << %[bb]) & 0xFF\n\t" "sbrc r25, 5\n\t" "ori r24, 1 << %[bb]\n\t" "out 0x2B, r24\n\t" "andi r25, " XS(SEG_DIRPIN) "\n\t" "sts %[dir1], r25\n\t"  \
+    FILL_BLOCK("1", "4", "14", "bb")  \
     "rjmp 6f\n\t"  \
     "5:\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_IV) "+0\n\t" "sts %[iv0]+0, r24\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_IV) "+1\n\t" "sts %[iv0]+1, r24\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_IV) "+2\n\t" "sts %[iv0]+2, r24\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_IV) "+3\n\t" "sts %[iv0]+3, r24\n\t"  \
-    "clr r24\n\t" "sbrc r25, 5\n\t" "rjmp 3f\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_ADD) "+0\n\t" "sts %[add0]+0, r24\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_ADD) "+1\n\t" "sts %[add0]+1, r24\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_ADD) "+2\n\t" "sts %[add0]+2, r24\n\t"  \
-    "ldd r24, Z+" XS(SEG_O_ADD) "+3\n\t" "sts %[add0]+3, r24\n\t"  \
-    "rjmp 13f\n\t"  \
-    "3: sts %[add0], r24\n\t" "sts %[add0]+1, r24\n\t" "sts %[add0]+2, r24\n\t" "sts %[add0]+3, r24\n\t"  \
-    "13:\n\t"  \
-    "sts %[l0]+1, r27\n\t" "sts %[l0], r26\n\t" "in r24, 0x2B\n\t" "andi r24, ~(1 << %[bit]) & 0xFF\n\t" "sbrc r25, 5\n\t" "ori r24, 1 << %[bit]\n\t" "out 0x2B, r24\n\t" "andi r25, " XS(SEG_DIRPIN) "\n\t" "sts %[dir0], r25\n\t"  \
+    FILL_BLOCK("0", "3", "13", "bit")  \
     "6: in r24, 0x2A\n\t" "ori r24, %[stg]\n\t" "out 0x2A, r24\n\t"  \
     "adiw r30, " XS(SEG_SIZE) "\n\t" "lds r24, %[next]\n\t" "inc r24\n\t" "cpi r24, " XS(SLOTS) "\n\t" "brne 7f\n\t" "clr r24\n\t" "ldi r30, lo8(%[q0])\n\t" "ldi r31, hi8(%[q0])\n\t"  \
     "7: sts %[next], r24\n\t" "sts %[qp], r30\n\t" "sts %[qp]+1, r31\n\t" "ldi r24, 1\n\t" "ret\n\t"  \
