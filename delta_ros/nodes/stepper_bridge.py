@@ -116,6 +116,7 @@ class _BoardWorker:
         self.status_time = 0.0
         self.job = None
         self.pending = []                 # hardware JointTrajectory objects still to stream
+        self.queue_end = None             # steps where the job and the pending parts end
         self.steps_commanded = 0
         self.steps_executed = 0
         self.trajectories_done = 0
@@ -193,7 +194,7 @@ class _BoardWorker:
             except DeltaError as exc:
                 self.last_error = str(exc)
                 self.log.error(f"trajectory stopped: {exc}")
-                self.pending = []
+                self.pending, self.queue_end = [], None
             self._refresh_executed()
             self.job = None               # only now: idle implies the counts are final
         if self.job is None and self.pending and self.board.state == "active":
@@ -207,7 +208,7 @@ class _BoardWorker:
                 self.refused += 1
                 self.last_error = f"trajectory refused, nothing sent: {exc}"
                 self.log.error(self.last_error)
-                self.pending = []
+                self.pending, self.queue_end = [], None
 
     def _refresh_executed(self) -> None:
         """Steps executed = the board's own pulse counters since configure."""
@@ -227,19 +228,23 @@ class _BoardWorker:
         return ident
 
     def follow(self, traj) -> None:
-        """Queue a hardware JointTrajectory, with an approach move when it starts elsewhere."""
+        """Queue a hardware JointTrajectory, with an approach move when it starts elsewhere.
+
+        Behind a motion under way it is planned from where that motion ends (the
+        axes' position now would be a point on the way, and the stream refused)."""
         from hardware import JointTrajectory as HwTrajectory
 
         def go(board):
-            st = board.status()
-            q_now = board.config.to_joint(st.positions_steps)
+            # behind a motion under way it starts where that motion ends, not where the axes are now
+            busy = (self.job is not None or self.pending) and self.queue_end is not None
+            pos = self.queue_end if busy else board.status().positions_steps
+            q_now = board.config.to_joint(pos)
             start_steps = np.floor(board.config.to_steps(traj.q[0]) + 0.5)
             parts = []
-            if np.any(start_steps != np.asarray(st.positions_steps)):
+            if np.any(start_steps != np.asarray(pos)):
                 parts.append(HwTrajectory.min_jerk(q_now, traj.q[0], self.cfg.approach_time_s))
             parts.append(traj)
             # refuse the whole thing before anything moves (limits, rates, torque)
-            pos = st.positions_steps
             try:
                 for p in parts:
                     pl = board.plan(p, start_positions=pos, time_scale=self.cfg.time_scale)
@@ -250,6 +255,7 @@ class _BoardWorker:
                 self.log.error(self.last_error)
                 return
             self.pending.extend(parts)
+            self.queue_end = pos
         self.post(go)
 
 
@@ -337,7 +343,7 @@ class StepperBridgeNode(LifecycleNode):
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
-            self.worker.pending = []
+            self.worker.pending, self.worker.queue_end = [], None
             self.worker.call(lambda b: b.deactivate(), timeout=15.0)
         except Exception as exc:
             self.get_logger().error(f"deactivate: {exc}")
@@ -379,7 +385,7 @@ class StepperBridgeNode(LifecycleNode):
             self.refusals.refuse("joint_trajectory", exc)
             return
         if pts.empty:
-            self.worker.pending = []
+            self.worker.pending, self.worker.queue_end = [], None
             self.worker.post(lambda b: b.stop())
             return
         t = (pts.t_ns - pts.t_ns[0]) * 1e-9

@@ -184,3 +184,22 @@ def test_position_targets_are_streamed_as_rest_to_rest_moves(spinner, rig):
     assert node.worker.last_error == ""
     assert np.array_equal(rig["emu"].positions_steps,
                           np.floor(rig["cfg"].to_steps(q1) + 0.5).astype(int))
+
+
+@pytest.mark.parametrize("start", ["where the move ends", "elsewhere"])
+def test_a_trajectory_sent_during_a_move_runs_after_it(spinner, rig, start):
+    # it is planned from where the move ends, not from the axes' position on the way (which
+    # the board has left by the time it streams: the clean-clone suite had that refusal)
+    node = rig["make"](autostart=True, home_on_activate=True, approach_time_s=0.3)
+    q0 = rig["q_home"]
+    q1 = q0 + np.array([0.1, 0.1, 0.1])
+    q2 = q1 if start == "where the move ends" else q1 + np.array([0.02, -0.01, 0.0])
+    pub = rig["drv"].publisher(JointTrajectory, "joint_trajectory", latched=True)
+    pub.publish(_move(q0, q1, T=1.0))
+    spinner.until(lambda: node.worker.status is not None and node.worker.status.moving, 10.0, "moving")
+    pub.publish(_move(q2, q0))
+    spinner.until(lambda: node.worker.trajectories_done == 2 and node.worker.idle, 15.0, "both moves")
+    assert node.worker.refused == 0 and node.worker.last_error == ""
+    assert np.array_equal(rig["emu"].positions_steps,
+                          np.floor(rig["cfg"].to_steps(q0) + 0.5).astype(int))
+    assert node.steps_commanded == node.steps_executed > 0
