@@ -6,6 +6,21 @@ from .options import RunOptions
 from .plan import node_names, qualified
 
 
+def _loop_rate(monitor) -> float | None:
+    """The loop's own rate: states per wall second over the trajectory's span, the window the
+    missed cycles are counted in (on the wall clock the hold before it includes the stalls of
+    preparing the trajectory, whose catch-up steps publish one state each)."""
+    import numpy as np
+    t = np.asarray(monitor.pose_t, dtype=np.int64)
+    wall = np.asarray(monitor.pose_wall, dtype=float)
+    if monitor.origin_ns is not None and t.size:
+        keep = (t >= monitor.origin_ns) & (t <= monitor.end_ns)
+        t, wall = t[keep], wall[keep]
+    if t.size < 2 or wall[-1] <= wall[0]:
+        return None
+    return (t.size - 1) / (wall[-1] - wall[0])
+
+
 def summarise(opts: RunOptions, monitor, sim, bridge, wall: float, nodes=None) -> dict:
     """The run's figures (see the orchestration module's docstring for the keys).
 
@@ -69,10 +84,7 @@ def summarise(opts: RunOptions, monitor, sim, bridge, wall: float, nodes=None) -
         "max_joint_error": s["max_joint_error"], "rms_joint_error": s["rms_joint_error"],
         "max_abs_command": s.get("max_abs_command"),
         "cycles": sim_cycles_window or cycles, "missed_cycles": missed,
-        # the loop's own rate: states per wall second between the first and the last one seen
-        "loop_rate_hz": ((len(monitor.pose_wall) - 1) / (monitor.pose_wall[-1] - monitor.pose_wall[0])
-                         if len(monitor.pose_wall) > 1 and monitor.pose_wall[-1] > monitor.pose_wall[0]
-                         else None),
+        "loop_rate_hz": _loop_rate(monitor),
         "wall_time_s": wall,
         # real-time pacing: simulated time covered vs the wall time it took (equal when paced)
         "sim_span_s": (max(monitor.pose_t) - min(monitor.pose_t)) * 1e-9 if monitor.pose_t else None,
