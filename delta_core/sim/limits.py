@@ -70,3 +70,48 @@ def _one(t, qi, case, leg, lo, hi) -> list:
             found.append(Excursion(case, leg, side, float(limit), float(t[idx[0]]), float(t[idx[-1]]),
                                    float(extreme(qi[idx])), int(idx.size)))
     return found
+
+
+def _leg_then_low(item) -> tuple:
+    (leg, side), _ = item
+    return leg, side != "low"            # the order joint_limit_excursions gives
+
+
+class ExcursionTracker:
+    """The same report for a loop that sees one tick at a time (the ROS simulator node).
+
+    ``update(t, q)`` costs six float comparisons while the joints are inside;
+    ``excursions()`` gives what ``joint_limit_excursions`` gives for the ticks seen.
+    """
+
+    def __init__(self, desc, case: int = 0):
+        self.lo, self.hi = (float(v) for v in desc.joint_limits)
+        self.case = case
+        self._seen = {}                 # (leg, side) -> [t_first, t_last, extreme, ticks]
+
+    def update(self, t: float, q) -> tuple:
+        """Record the tick ``t`` with active joints ``q`` (3,); the (leg, side) pairs it crossed first."""
+        lo, hi = self.lo, self.hi
+        q1, q2, q3 = float(q[0]), float(q[1]), float(q[2])
+        if lo <= q1 <= hi and lo <= q2 <= hi and lo <= q3 <= hi:
+            return ()
+        new = []
+        for leg, v in enumerate((q1, q2, q3), start=1):
+            side = "low" if v < lo else ("high" if v > hi else None)
+            if side is None:
+                continue
+            rec = self._seen.get((leg, side))
+            if rec is None:
+                self._seen[(leg, side)] = [t, t, v, 1]
+                new.append((leg, side))
+            else:
+                rec[1], rec[3] = t, rec[3] + 1
+                rec[2] = min(rec[2], v) if side == "low" else max(rec[2], v)
+        return tuple(new)
+
+    def excursions(self) -> tuple:
+        out = []
+        for (leg, side), (t0, t1, ext, n) in sorted(self._seen.items(), key=_leg_then_low):
+            out.append(Excursion(self.case, leg, side, self.lo if side == "low" else self.hi,
+                                 float(t0), float(t1), float(ext), int(n)))
+        return tuple(out)

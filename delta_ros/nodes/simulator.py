@@ -39,6 +39,7 @@ for every node of that robot (the simulator publishes on it, the others'
 """
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
 
@@ -49,6 +50,7 @@ from delta_core.dynamics.backend import backend
 from delta_core.errors import DeltaError
 from delta_core.kinematics import family, leg_rotations
 from delta_core.sim import Plant, PlantState, default_start, spec_disturbance
+from delta_core.sim.limits import ExcursionTracker
 from delta_core.sim.single_step import SingleStepper, eligible
 
 from rclpy.clock import Clock, ClockType
@@ -234,6 +236,7 @@ class SimulatorNode(Node):
         self._last_clock_ns = None
         self._last_marker = -1e9
         self.last_error = ""
+        self.excursions = ExcursionTracker(self.cfg.desc)   # the joints past their range (no end stops)
 
     def start(self) -> None:
         if self.running:
@@ -495,6 +498,8 @@ class SimulatorNode(Node):
         self._pose_pending = (sec, nsec, s[9], s[10], s[11])
         if cfg.clock != "wall" or self.done:
             self._flush_pose()
+        if not resend and (crossed := self.excursions.update(self.sim_time_s, s)):
+            self._warn_excursions(crossed, s)
         if cfg.marker_period_s and self._pub_wall - self._last_marker >= cfg.marker_period_s:
             self._last_marker = self._pub_wall
             self.marker_pub.publish(self.markers(q, s[9:12].copy(), time_msg(t)))
@@ -530,6 +535,15 @@ class SimulatorNode(Node):
             mk(4, Marker.SPHERE_LIST, [*A, *Bb, *D], (0.1, 0.1, 0.1), 0.02),
         ])
 
+    def _warn_excursions(self, crossed, s) -> None:
+        desc, unit = self.cfg.desc, self.cfg.desc.joint_unit
+        for leg, side in crossed:
+            limit = self.excursions.lo if side == "low" else self.excursions.hi
+            self.get_logger().warning(
+                f"leg {leg} past its {side} limit {limit:g} {unit} at t = {self.sim_time_s:.6f} s "
+                f"(q = {s[leg - 1]:.6g} {unit}; joint_limits {list(desc.joint_limits)}): the plant has no "
+                "end stops, the real robot could not make this run")
+
     def _publish_diagnostics(self) -> None:
         level = dg.ERROR if self.last_error else dg.OK
         if self.running:
@@ -544,7 +558,8 @@ class SimulatorNode(Node):
             overrun_steps=self.overrun_steps,
             missed_cycles=self.missed, refused=self.refusals.total,
             latency_p50_ms=f"{1e3 * pct[0]:.3f}" if pct else "",
-            latency_p99_ms=f"{1e3 * pct[1]:.3f}" if pct else "")))
+            latency_p99_ms=f"{1e3 * pct[1]:.3f}" if pct else "",
+            joint_limit_excursions=json.dumps([e.as_dict() for e in self.excursions.excursions()]))))
 
 
 def main(args=None) -> int:

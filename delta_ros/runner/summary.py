@@ -21,6 +21,15 @@ def _loop_rate(monitor) -> float | None:
     return (t.size - 1) / (wall[-1] - wall[0])
 
 
+def _excursions(sim, diag) -> list:
+    """The plant's joint-range excursions (delta_core.sim.limits), from the node or its diagnostics."""
+    import json
+    if sim is not None:
+        return [e.as_dict() for e in sim.excursions.excursions()]
+    text = dg.values_of(diag).get("joint_limit_excursions") if diag is not None else None
+    return json.loads(text) if text else []
+
+
 def summarise(opts: RunOptions, monitor, sim, bridge, wall: float, nodes=None) -> dict:
     """The run's figures (see the orchestration module's docstring for the keys).
 
@@ -94,6 +103,7 @@ def summarise(opts: RunOptions, monitor, sim, bridge, wall: float, nodes=None) -
     }
     if "simulator" in nodes:
         out["simulator_error"] = sim_error
+        out["joint_limit_excursions"] = _excursions(sim, monitor.diagnostics.get(sim_name))
     if "stepper_bridge" in nodes:
         out["bridge_error"] = bridge_error or None
     if opts.namespace:
@@ -125,6 +135,13 @@ def format_summary(s: dict) -> str:
         lines.append(f"  steps commanded {s['steps_commanded']}, executed {s['steps_executed']}")
     if s.get("simulator_error"):
         lines.append(f"  simulator: {s['simulator_error']}")
+    if s.get("joint_limit_excursions"):
+        from delta_core import load_robot
+        from delta_core.sim.limits import Excursion
+        desc = load_robot(s["robot"])
+        for d in s["joint_limit_excursions"]:
+            lines.append(f"  warning: {Excursion(**d).describe(desc.joint_unit)} (joint_limits "
+                         f"{list(desc.joint_limits)}; the plant has no end stops)")
     if s.get("bridge_error"):
         lines.append(f"  stepper bridge: {s['bridge_error']}")
     if s.get("record"):

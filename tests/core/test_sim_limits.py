@@ -59,3 +59,18 @@ def test_badly_shaped_joints_are_refused_by_name():
     desc = load_robot("3rus")
     with pytest.raises(InputError, match="q"):
         joint_limit_excursions(desc, np.zeros(4), np.zeros((5, 3)))
+
+
+def test_the_tick_by_tick_tracker_reports_what_the_whole_run_gives():
+    from delta_core.sim.limits import ExcursionTracker
+    desc = load_robot("3pus")
+    res = simulate(desc, Limp(desc), reference_path(desc, None), 0.3, 1000.0)
+    q = res.q.copy()
+    lo = desc.joint_limits[0]
+    q[100:120, 1] = lo - 0.01 * np.arange(20)       # leg 2 below its rail for 20 ticks as well
+    tr = ExcursionTracker(desc)
+    firsts = [(k, new) for k in range(res.t.size) if (new := tr.update(res.t[k], q[k]))]
+    assert tr.excursions() == joint_limit_excursions(desc, res.t, q)
+    assert {leg_side for _, new in firsts for leg_side in new} == {(1, "high"), (2, "high"), (3, "high"),
+                                                                   (2, "low")}
+    assert all(len(new) >= 1 for _, new in firsts) and firsts[0][0] > 0

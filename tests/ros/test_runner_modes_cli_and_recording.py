@@ -39,6 +39,8 @@ def test_child_processes_run_the_same_deterministic_pipeline(ros_context):
     many = run(RunOptions(processes=True, **kw), context=ros_context)
     assert many.summary["cycles"] == one.summary["cycles"] == 300
     assert np.array_equal(one.t, many.t) and np.array_equal(one.P, many.P)
+    # (the child simulator's excursions come through its /diagnostics)
+    assert many.summary["joint_limit_excursions"] == one.summary["joint_limit_excursions"] == []
 
 
 def test_the_wait_set_executor_fallback_runs_the_same_pipeline(ros_context, monkeypatch):
@@ -77,6 +79,7 @@ def test_the_json_summary_is_one_line_with_the_contract_keys(tmp_path, ros_domai
     assert len(lines) == 1
     s = json.loads(lines[0])
     assert KEYS <= set(s) and s["cycles"] == 300 and s["missed_cycles"] == 0
+    assert s["joint_limit_excursions"] == []                 # the tracked run stays in range
     assert s["steps_commanded"] is None                        # no board in sim mode
     # the recording: every topic decodes with an independent reader of our schemas
     from mcap_ros2.reader import read_ros2_messages

@@ -139,3 +139,37 @@ def test_bad_parameters_are_refused_at_start(ros_context, params, fragment):
     with pytest.raises(ParameterError, match=fragment):
         SimulatorNode(context=ros_context, parameter_overrides=[Parameter(k, value=v)
                                                                 for k, v in params.items()])
+
+
+def test_sliders_run_off_their_rails_are_reported_when_free_fall_says(spinner, rig):
+    # no torque: the 3PUS translates down at g; leg i passes its high limit at
+    # t* = sqrt(2 (high - d_i(0)) / g) — the plant has no end stops, the node says so
+    import json
+
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from delta_core.sim.limits import joint_limit_excursions
+    from delta_ros.diagnostics import values_of
+    node, cmd, got = rig(robot="3pus", rate_hz=1000.0, duration_s=0.3, resend_period_s=5.0)
+    listener = Driver(node.context, name="diag_listener")
+    spinner.add(listener.node)
+    diag = listener.listen(DiagnosticArray, "/diagnostics", qos=10)
+    desc = load_robot("3pus")
+    spinner.until(lambda: got["states"], 5.0, "the first state")
+    for k in range(300):
+        _send(cmd, [0.0] * 3)
+        spinner.until(lambda: node.k == k + 1, 5.0, f"step {k + 1}")
+    spinner.until(lambda: len(got["states"]) == 301, 5.0, "the last state")
+    t = np.array([stamp_ns(m.header.stamp) for m in got["states"]]) * 1e-9
+    q = np.array([m.position[:3] for m in got["states"]])
+    ex = node.excursions.excursions()
+    assert ex == joint_limit_excursions(desc, t, q)
+    hi = desc.joint_limits[1]
+    assert [(e.leg, e.side) for e in ex] == [(1, "high"), (2, "high"), (3, "high")]
+    for e in ex:
+        t_star = math.sqrt(2 * (hi - q[0, e.leg - 1]) / desc.g)
+        assert t_star <= e.t_first < t_star + 1e-3 + 1e-12 and e.t_last == pytest.approx(0.3)
+    spinner.until(lambda: any(values_of(s).get("joint_limit_excursions", "[]") != "[]"
+                              for a in diag for s in a.status), 5.0, "the excursions in /diagnostics")
+    last = [values_of(s) for a in diag for s in a.status if s.name == node.get_fully_qualified_name()][-1]
+    assert json.loads(last["joint_limit_excursions"]) == [e.as_dict() for e in ex]
