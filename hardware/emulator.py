@@ -113,6 +113,7 @@ class BoardCore:
         self.fault_tick = None
         self.position_read = False
         self.watchdog_ticks = int(0.15 * clock_hz)
+        self.start_margin_ticks = math.ceil(P.START_MARGIN_S * clock_hz)
         self.last_rx = 0
         self.fault_log = []             # (tick, fault name, axis, tick of the last frame)
         self.on_fault = None
@@ -364,7 +365,7 @@ class BoardCore:
                 return self.ack(now)
             seg = _Segment(ticks, d, final, now)
             if not a.active:
-                if int(ticks[0]) < now:
+                if int(ticks[0]) < now + self.start_margin_ticks:
                     self.raise_fault(Fault.LATE_SEGMENT, k, now)
                     return self.ack(now)
                 a.cur, a.cur_idx = seg, 0

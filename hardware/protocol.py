@@ -50,6 +50,10 @@ U32_MAX = (1 << 32) - 1
 WATCHDOG_MS = (10, 10_000)
 #: stop time bound: max_rate_hz / max_accel <= STOP_TIME_MAX_S, i.e. max_rate_hz <= 2 * max_accel
 STOP_TIME_MAX_S = 2
+#: a segment that starts an idle axis needs its first step at least this far (s) ahead of the
+#: board's clock when the board processes it, else LATE_SEGMENT: time to set DIR and program the
+#: timer (the firmware's START_MARGIN_TICKS, DIR set-up + 20 ticks at 2 MHz with the defaults)
+START_MARGIN_S = 15e-6
 
 MESSAGE_FORMATS = (
     # host -> board

@@ -85,6 +85,19 @@ def test_generated_table_equals_the_python_table(built, tmp_path):
     assert lines[1:] == want
 
 
+def test_the_start_margin_is_the_protocols(tmp_path):
+    # LATE_SEGMENT's rule is the protocol's START_MARGIN_S on both boards (the emulator reads it
+    # from hardware/protocol.py): the firmware's own constants, evaluated by a C compiler
+    src = tmp_path / "margin.c"
+    src.write_text('#include <stdio.h>\n#include "board.h"\n#include "config.h"\n'
+                   'int main(void) { printf("%lu %lu\\n", (unsigned long)(START_MARGIN_TICKS), '
+                   '(unsigned long)BOARD_CLOCK_HZ); return 0; }\n')
+    exe = tmp_path / "margin"
+    subprocess.run(["cc", "-I", str(FW / "src"), str(src), "-o", str(exe)], check=True)
+    ticks, hz = map(int, subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split())
+    assert ticks / hz == pytest.approx(P.START_MARGIN_S, rel=1e-12)
+
+
 def test_identity_through_the_host_link_and_board(sim):
     link = Link(sim.port, 115200, lost_timeout_s=1.0)
     link.open()

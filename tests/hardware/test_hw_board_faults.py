@@ -68,6 +68,16 @@ def test_late_segment_faults():
     assert core.axes[0].position == 100            # nothing stepped
 
 
+@pytest.mark.parametrize("ahead_s, late", [(P.START_MARGIN_S * 0.6, True), (P.START_MARGIN_S * 1.4, False)])
+def test_a_first_step_closer_than_the_start_margin_is_late(ahead_s, late):
+    # as on the firmware: setting DIR and programming the timer take time (PROTOCOL.md)
+    core = make_core()
+    start(core, clock=1000)
+    now = 1000 + 200 - round(ahead_s * F)          # the first step at tick 1200
+    r = queue(core, now, seg(0, 3, 200))
+    assert (r[1].get("fault") == Fault.LATE_SEGMENT) is late
+
+
 def test_queue_running_dry_mid_move_faults():
     core = make_core()
     start(core)
