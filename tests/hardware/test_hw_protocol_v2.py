@@ -111,7 +111,7 @@ def test_stop_from_the_top_rate_ends_within_the_bound():
         assert cfg_reply(core, axis=k, max_rate_hz=rate, max_accel=acc, min_steps=-10 ** 6,
                          max_steps=10 ** 6)[0] == "ack"
     core.handle(msg("enable", axes=7), 0)
-    core.handle(msg("move_start", clock=0), 0)
+    core.handle(msg("move_start", clock=1000), 0)      # (a first step 15 µs ahead at least: START_MARGIN_S)
     core.handle(msg("queue_steps", items=[(P.head(0, False, False), 4000, 100 << 12, 0)]), 0)   # 100 kHz
     core.advance(CLOCK_HZ // 100)
     before = core.axes[0].position
