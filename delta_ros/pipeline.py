@@ -256,6 +256,10 @@ class Pipeline:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=10.0)
+            if self._thread.is_alive():      # (the executor's shutdown below stops its spin)
+                import warnings
+                warnings.warn("delta_ros.Pipeline: the executor thread did not stop within 10 s",
+                              RuntimeWarning, stacklevel=2)
             self._thread = None
         if self.recorder is not None:
             self.recorder.close()
@@ -267,14 +271,16 @@ class Pipeline:
             self.emulator.stop()
             self.emulator = None
         if self._executor is not None:
-            for n in [*self.in_process.values(), self.monitor]:
-                if n is not None:
-                    self._executor.remove_node(n)
-                    n.destroy_node()
-            self.in_process = {}
-            self.monitor = None
+            # the executor lets go of the nodes first (it stops spinning and clears its callbacks
+            # on their subscriptions and events), then the nodes go: an entity destroyed while
+            # the EventsExecutor still serves it is not safe (rclpy issue #1644)
+            nodes = [n for n in (*self.in_process.values(), self.monitor) if n is not None]
             self._executor.shutdown()
             self._executor = None
+            for n in nodes:
+                n.destroy_node()
+            self.in_process = {}
+            self.monitor = None
         if self.context is not None and self._given_context is None:
             import rclpy
             rclpy.try_shutdown(context=self.context)
