@@ -33,8 +33,11 @@ def node_parameters(opts: RunOptions) -> dict:
     n_samples = opts.duration_s * traj_rate
     # sim clock: long runs go out in 1 s windows (small messages, bounded memory); wall
     # clock: in one message up to 60 s (processing a window stalls a one-process loop),
-    # started far enough ahead for IK and controller to have it before its first point
-    windowed = n_samples > (5000 if sim_time else 60_000)
+    # started far enough ahead for IK and controller to have it before its first point.
+    # With the stepper bridge, one message up to 60 000 samples as well: the board runs each
+    # trajectory it gets as a move of its own (its axes stop at the end of each)
+    bridge = "stepper_bridge" in node_names(opts)
+    windowed = n_samples > (5000 if sim_time and not bridge else 60_000)
     # (the processing, mostly the (de)serialization of the trajectories in four nodes, took
     # 0.4-0.55 ms per sample at a load average of 3-4 on 2 vCPUs: 1.3-1.7 s for a 30 s run,
     # past a lead of 2e-4 s per sample, so the loop stalled inside the scored window)

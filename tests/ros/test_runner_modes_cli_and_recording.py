@@ -159,3 +159,13 @@ def test_a_timed_out_wait_says_what_the_child_nodes_logged(ros_domain):
         with pytest.raises(RunError, match=r"timed out after 0.1 s waiting for nothing \(the child nodes "
                            r"logged: stepper_bridge: .*no-such-board"):
             p.wait_for(lambda: False, 0.1, "nothing")
+
+
+def test_the_stepper_bridge_gets_a_long_sim_clock_path_in_one_message():
+    # windows would be separate moves on the board, each stopping at its end
+    from delta_ros.runner import node_parameters
+    gen = {m: node_parameters(RunOptions(mode=m, robot="3rus", duration_s=6.0))["trajectory_generator"]
+           for m in ("sim", "emulated")}
+    assert gen["sim"]["window_s"] == 1.0 and gen["emulated"]["window_s"] == 0.0
+    long = node_parameters(RunOptions(mode="emulated", robot="3rus", duration_s=61.0))
+    assert long["trajectory_generator"]["window_s"] == 1.0          # past 60 000 samples: windows
