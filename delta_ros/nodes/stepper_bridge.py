@@ -235,7 +235,6 @@ class _BoardWorker:
         from hardware import JointTrajectory as HwTrajectory
 
         def go(board):
-            # behind a motion under way it starts where that motion ends, not where the axes are now
             busy = (self.job is not None or self.pending) and self.queue_end is not None
             pos = self.queue_end if busy else board.status().positions_steps
             q_now = board.config.to_joint(pos)
