@@ -63,13 +63,14 @@ class BridgeConfig:
     state_period_s: float
     home_on_activate: bool
     watchdog_s: float
+    rest_to_rest: bool
 
 
 def build_config(v) -> BridgeConfig:
     return BridgeConfig(load_robot(v["robot"]), v["port"], int(v["baudrate"]), bool(v["time_scale"]),
                         float(v["approach_time_s"]), float(v["target_time_s"]),
                         1.0 / float(v["state_rate_hz"]), bool(v["home_on_activate"]),
-                        float(v["watchdog_s"]))
+                        float(v["watchdog_s"]), bool(v["rest_to_rest"]))
 
 
 def warm_up_planner(desc) -> None:
@@ -228,21 +229,24 @@ class _BoardWorker:
         return ident
 
     def follow(self, traj) -> None:
-        """Queue a hardware JointTrajectory, with an approach move when it starts elsewhere.
+        """Queue a hardware JointTrajectory: with a run-up and a ramp-out when it is in motion at its
+        ends (``rest_to_rest``, hardware.ramps), and an approach move when it starts elsewhere.
 
         Behind a motion under way it is planned from where that motion ends (the
         axes' position now would be a point on the way, and the stream refused)."""
         from hardware import JointTrajectory as HwTrajectory
+        from hardware.ramps import with_ramps
 
         def go(board):
+            path = with_ramps(traj, board.config) if self.cfg.rest_to_rest else traj
             busy = (self.job is not None or self.pending) and self.queue_end is not None
             pos = self.queue_end if busy else board.status().positions_steps
             q_now = board.config.to_joint(pos)
-            start_steps = np.floor(board.config.to_steps(traj.q[0]) + 0.5)
+            start_steps = np.floor(board.config.to_steps(path.q[0]) + 0.5)
             parts = []
             if np.any(start_steps != np.asarray(pos)):
-                parts.append(HwTrajectory.min_jerk(q_now, traj.q[0], self.cfg.approach_time_s))
-            parts.append(traj)
+                parts.append(HwTrajectory.min_jerk(q_now, path.q[0], self.cfg.approach_time_s))
+            parts.append(path)
             # refuse the whole thing before anything moves (limits, rates, torque)
             try:
                 for p in parts:
@@ -274,6 +278,9 @@ class StepperBridgeNode(LifecycleNode):
                   "acceleration or torque limits (with a warning) instead of refusing it"),
             Param("approach_time_s", 1.0, "rest-to-rest move to the start of a trajectory that does "
                   "not start at the board's position", low=0.01, high=60.0),
+            Param("rest_to_rest", True, "add a run-up before a trajectory that starts in motion and a "
+                  "ramp-out after one that ends in motion (hardware.ramps): a stepper cannot jump from "
+                  "rest to a step rate"),
             Param("target_time_s", 0.5, "move time of each position target", low=0.01, high=60.0),
             Param("state_rate_hz", 20.0, "joint_states and status polling rate", low=0.1, high=200.0),
             Param("home_on_activate", False, "declare the robot at its home pose when activated"),

@@ -1,0 +1,64 @@
+"""Every board move from rest to rest: a run-up and a ramp-out for a trajectory in motion at its ends.
+
+A board move starts with the axes at rest and ends with them stopped, but a
+trajectory may start or end at speed (the reference circles do: ~24 800
+steps/s on two 3RUS axes).  Streamed as it is, the motors would jump from
+rest to that rate and stop from it at once: a stepper does not follow such a
+jump (the emulator's motor model drops those pulses).  ``with_ramps`` adds
+
+* a run-up: one quintic piece from rest at q_r = q₀ − q̇₀·T/2 to the first
+  sample's (q₀, q̇₀, q̈₀), and
+* a ramp-out: one quintic piece from the last sample's (q_N, q̇_N, q̈_N) to rest
+  at q_N + q̇_N·T/2.
+
+With q̈ = 0 at the joint, each is the smoothstep rate profile v·(10τ³ − 15τ⁴ +
+6τ⁵), whose peak acceleration is 15/8·v/T; T is the longest over the axes
+that keeps it at half the axis's ``max_accel_steps_s2``.  The trajectory
+between them is unchanged (its samples, rates and accelerations as given).
+The planner then checks the whole move as usual: a run-up or ramp-out that
+leaves the joint limits is refused, never moved.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .axis import BoardConfig
+from .joint_trajectory import JointTrajectory
+
+#: an end whose step rate is below this (steps/s) on every axis is at rest
+RATE_AT_REST = 1.0
+#: the share of max_accel the smoothstep ramp's peak acceleration may use
+ACCEL_SHARE = 0.5
+#: shortest ramp (s)
+MIN_RAMP_S = 0.05
+
+
+def ramp_time(rate_steps: np.ndarray, config: BoardConfig) -> float:
+    """T of a smoothstep ramp between rest and ``rate_steps`` (3,) steps/s: peak 15/8·v/T ≤ share·max_accel."""
+    amax = np.array([a.max_accel_steps_s2 for a in config.axes])
+    return max(MIN_RAMP_S, float(np.max(15.0 / 8.0 * np.abs(rate_steps) / (ACCEL_SHARE * amax))))
+
+
+def with_ramps(traj: JointTrajectory, config: BoardConfig) -> JointTrajectory:
+    """``traj`` with a run-up before it and a ramp-out after it where its ends are in motion."""
+    spu = config.steps_per_unit
+    if traj.ddq is not None:
+        q, dq, ddq = traj.q, traj.dq, traj.ddq
+    else:   # the interpolant's derivatives at its samples: the quintic pieces through them are it
+        q, dq, ddq = traj.evaluate(traj.t)
+    t = traj.t
+    rate0, rate1 = dq[0] * spu, dq[-1] * spu
+    if np.all(np.abs(rate0) < RATE_AT_REST) and np.all(np.abs(rate1) < RATE_AT_REST):
+        return traj
+    zero = np.zeros((1, 3))
+    if np.any(np.abs(rate0) >= RATE_AT_REST):
+        T = ramp_time(rate0, config)
+        t = np.concatenate(([t[0] - T], t))
+        q = np.vstack((q[:1] - dq[:1] * T / 2, q))
+        dq, ddq = np.vstack((zero, dq)), np.vstack((zero, ddq))
+    if np.any(np.abs(rate1) >= RATE_AT_REST):
+        T = ramp_time(rate1, config)
+        t = np.concatenate((t, [t[-1] + T]))
+        q = np.vstack((q, q[-1:] + dq[-1:] * T / 2))
+        dq, ddq = np.vstack((dq, zero)), np.vstack((ddq, zero))
+    return JointTrajectory(t - t[0], q, dq, ddq)
