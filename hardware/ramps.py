@@ -9,7 +9,8 @@ jump (the emulator's motor model drops those pulses).  ``with_ramps`` adds
 * a run-up: one quintic piece from rest at q_r = q₀ − q̇₀·T/2 to the first
   sample's (q₀, q̇₀, q̈₀), and
 * a ramp-out: one quintic piece from the last sample's (q_N, q̇_N, q̈_N) to rest
-  at q_N + q̇_N·T/2.
+  at q_N + q̇_N·T/2, and one back to rest at q_N in 2T, so that the move ends
+  where the trajectory does.
 
 With q̈ = 0 at the joint, each is the smoothstep rate profile v·(10τ³ − 15τ⁴ +
 6τ⁵), whose peak acceleration is 15/8·v/T; T is the longest over the axes
@@ -58,7 +59,9 @@ def with_ramps(traj: JointTrajectory, config: BoardConfig) -> JointTrajectory:
         dq, ddq = np.vstack((zero, dq)), np.vstack((zero, ddq))
     if np.any(np.abs(rate1) >= RATE_AT_REST):
         T = ramp_time(rate1, config)
-        t = np.concatenate((t, [t[-1] + T]))
-        q = np.vstack((q, q[-1:] + dq[-1:] * T / 2))
-        dq, ddq = np.vstack((dq, zero)), np.vstack((ddq, zero))
+        # past the last sample to rest, then back to it (rest to rest in 2T, a gentler piece):
+        # the move ends where the trajectory does
+        t = np.concatenate((t, [t[-1] + T, t[-1] + 3 * T]))
+        q = np.vstack((q, q[-1:] + dq[-1:] * T / 2, q[-1:]))
+        dq, ddq = np.vstack((dq, zero, zero)), np.vstack((ddq, zero, zero))
     return JointTrajectory(t - t[0], q, dq, ddq)

@@ -21,15 +21,16 @@ def test_the_circle_gets_ramps_at_rest_within_the_acceleration_share_and_keeps_i
     cfg = config_for("3rus")
     spu = cfg.steps_per_unit
     moved = with_ramps(circle, cfg)
-    assert moved.t.size == circle.t.size + 2
-    np.testing.assert_array_equal(moved.q[1:-1], circle.q)         # the path itself as given
-    np.testing.assert_array_equal(moved.dq[1:-1], circle.dq)
-    np.testing.assert_array_equal(moved.ddq[1:-1], circle.ddq)
-    np.testing.assert_allclose(np.diff(moved.t[1:-1]), np.diff(circle.t), rtol=0, atol=1e-12)
+    assert moved.t.size == circle.t.size + 3                       # run-up; ramp-out and back
+    np.testing.assert_array_equal(moved.q[1:-2], circle.q)         # the path itself as given
+    np.testing.assert_array_equal(moved.dq[1:-2], circle.dq)
+    np.testing.assert_array_equal(moved.ddq[1:-2], circle.ddq)
+    np.testing.assert_allclose(np.diff(moved.t[1:-2]), np.diff(circle.t), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(moved.q[-1], circle.q[-1])       # it ends where the path does
     t, q, dq, ddq = moved.dense(1e-4)
     assert np.all(np.abs(dq[0] * spu) < RATE_AT_REST) and np.all(np.abs(dq[-1] * spu) < RATE_AT_REST)
     amax = np.array([a.max_accel_steps_s2 for a in cfg.axes])
-    ramp = (t <= moved.t[1]) | (t >= moved.t[-2])
+    ramp = (t <= moved.t[1]) | (t >= moved.t[-3])
     peak = np.abs(ddq[ramp] * spu).max(axis=0)
     # the circle's own acceleration at its ends adds to the smoothstep's 15/8 v/T
     ends = np.abs(np.stack((circle.ddq[0], circle.ddq[-1])) * spu).max(axis=0)
