@@ -358,7 +358,14 @@ def cmd_run(args):
     if not span <= MAX_MOVE_S:      # bounded planning work and memory, refused before the port opens
         raise DeltaError(f"{args.trajectory}: lasts {span:.6g} s, longer than the limit of {MAX_MOVE_S:g} s "
                          "for one run (split it)")
-    return _motion(args, lambda b: traj)
+
+    def checked(b):
+        from hardware.ramps import jumps
+        for j in jumps(traj, b.config):     # sent as it is: say what the motors are asked to do
+            sys.stderr.write(f"delta-hw: warning: {j}, a jump from or to rest that a stepper does not "
+                             "follow (hardware.ramps.with_ramps adds a run-up and a ramp-out)\n")
+        return traj
+    return _motion(args, checked)
 
 
 COMMANDS = dict(emulate=cmd_emulate, info=cmd_info, status=cmd_status, home=cmd_home, clear=cmd_clear,

@@ -40,13 +40,28 @@ def ramp_time(rate_steps: np.ndarray, config: BoardConfig) -> float:
     return max(MIN_RAMP_S, float(np.max(15.0 / 8.0 * np.abs(rate_steps) / (ACCEL_SHARE * amax))))
 
 
+def _samples(traj: JointTrajectory):
+    """(q, dq, ddq) at the samples: as given, or the interpolant's (the quintic pieces through them are it)."""
+    if traj.ddq is not None:
+        return traj.q, traj.dq, traj.ddq
+    return traj.evaluate(traj.t)
+
+
+def jumps(traj: JointTrajectory, config: BoardConfig) -> list:
+    """What a board move of ``traj`` as it is would jump to from rest or stop from, as text (empty: none)."""
+    _, dq, _ = _samples(traj)
+    out = []
+    for end, rate in (("starts", dq[0] * config.steps_per_unit), ("ends", dq[-1] * config.steps_per_unit)):
+        j = int(np.argmax(np.abs(rate)))
+        if abs(rate[j]) >= RATE_AT_REST:
+            out.append(f"the trajectory {end} at {abs(rate[j]):.0f} steps/s on axis {j + 1}")
+    return out
+
+
 def with_ramps(traj: JointTrajectory, config: BoardConfig) -> JointTrajectory:
     """``traj`` with a run-up before it and a ramp-out after it where its ends are in motion."""
     spu = config.steps_per_unit
-    if traj.ddq is not None:
-        q, dq, ddq = traj.q, traj.dq, traj.ddq
-    else:   # the interpolant's derivatives at its samples: the quintic pieces through them are it
-        q, dq, ddq = traj.evaluate(traj.t)
+    q, dq, ddq = _samples(traj)
     t = traj.t
     rate0, rate1 = dq[0] * spu, dq[-1] * spu
     if np.all(np.abs(rate0) < RATE_AT_REST) and np.all(np.abs(rate1) < RATE_AT_REST):

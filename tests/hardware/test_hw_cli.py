@@ -80,6 +80,8 @@ def test_emulate_info_status_move_run(emulator_process, tmp_path):
     for key in ("steps_commanded", "steps_executed", "max_step_time_error_us", "link_utilisation", "retransmits"):
         assert key in rep
     assert rep["steps_executed"] == rep["steps_commanded"] and min(rep["steps_commanded"]) > 20_000
+    # the reference circle starts and ends at speed: sent as it is, with a warning on each end
+    assert "starts at 24824 steps/s on axis 2" in r.stderr and "ends at 24824 steps/s" in r.stderr
     assert 0 < rep["max_step_time_error_us"] <= 25.0 and 0 < rep["link_utilisation"] <= 0.30
     st = json.loads(hw("status", "--port", port, "--json").stdout)
     start = [int(np.floor(v + 0.5)) for v in traj.q[0] * 5000 * 10 / (2 * np.pi)]

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from hardware.joint_trajectory import JointTrajectory
-from hardware.ramps import ACCEL_SHARE, RATE_AT_REST, with_ramps
+from hardware.ramps import ACCEL_SHARE, RATE_AT_REST, jumps, with_ramps
 
 from hw_helpers import ROBUST, ROBUST_BOARD, circle_trajectory, config_for, rest_to_rest_circle
 
@@ -39,7 +39,9 @@ def test_the_circle_gets_ramps_at_rest_within_the_acceleration_share_and_keeps_i
 
 def test_a_move_from_rest_to_rest_is_left_as_it_is():
     robot, traj = rest_to_rest_circle("3rus", T=1.0)
-    assert with_ramps(traj, config_for("3rus")) is traj
+    assert with_ramps(traj, config_for("3rus")) is traj and jumps(traj, config_for("3rus")) == []
+    robot, circle = circle_trajectory("3rus")
+    assert jumps(with_ramps(circle, config_for("3rus")), config_for("3rus")) == []
 
 
 def test_without_given_rates_the_interpolant_is_kept_between_the_samples():
