@@ -6,9 +6,9 @@ steps/s on two 3RUS axes).  Streamed as it is, the motors would jump from
 rest to that rate and stop from it at once: a stepper does not follow such a
 jump (the emulator's motor model drops those pulses).  ``with_ramps`` adds
 
-* a run-up: one quintic piece from rest at q_r = q₀ − q̇₀·T/2 to the first
-  sample's (q₀, q̇₀, q̈₀), and
-* a ramp-out: one quintic piece from the last sample's (q_N, q̇_N, q̈_N) to rest
+* a run-up: one piece from rest at q_r = q₀ − q̇₀·T/2 to the first sample's
+  (q₀, q̇₀, q̈₀) — quintic, or cubic for a trajectory without accelerations —, and
+* a ramp-out: one piece from the last sample's (q_N, q̇_N, q̈_N) to rest
   at q_N + q̇_N·T/2, and one back to rest at q_N in 2T, so that the move ends
   where the trajectory does.
 
@@ -40,18 +40,16 @@ def ramp_time(rate_steps: np.ndarray, config: BoardConfig) -> float:
     return max(MIN_RAMP_S, float(np.max(15.0 / 8.0 * np.abs(rate_steps) / (ACCEL_SHARE * amax))))
 
 
-def _samples(traj: JointTrajectory):
-    """(q, dq, ddq) at the samples: as given, or the interpolant's (the quintic pieces through them are it)."""
-    if traj.ddq is not None:
-        return traj.q, traj.dq, traj.ddq
-    return traj.evaluate(traj.t)
+def _end_rates(traj: JointTrajectory, config: BoardConfig) -> tuple:
+    """Step rates (3,) at the first and the last sample."""
+    _, dq, _ = traj.evaluate(traj.t[[0, -1]])
+    return dq[0] * config.steps_per_unit, dq[1] * config.steps_per_unit
 
 
 def jumps(traj: JointTrajectory, config: BoardConfig) -> list:
     """What a board move of ``traj`` as it is would jump to from rest or stop from, as text (empty: none)."""
-    _, dq, _ = _samples(traj)
     out = []
-    for end, rate in (("starts", dq[0] * config.steps_per_unit), ("ends", dq[-1] * config.steps_per_unit)):
+    for end, rate in zip(("starts", "ends"), _end_rates(traj, config)):
         j = int(np.argmax(np.abs(rate)))
         if abs(rate[j]) >= RATE_AT_REST:
             out.append(f"the trajectory {end} at {abs(rate[j]):.0f} steps/s on axis {j + 1}")
@@ -59,24 +57,32 @@ def jumps(traj: JointTrajectory, config: BoardConfig) -> list:
 
 
 def with_ramps(traj: JointTrajectory, config: BoardConfig) -> JointTrajectory:
-    """``traj`` with a run-up before it and a ramp-out after it where its ends are in motion."""
-    spu = config.steps_per_unit
-    q, dq, ddq = _samples(traj)
-    t = traj.t
-    rate0, rate1 = dq[0] * spu, dq[-1] * spu
-    if np.all(np.abs(rate0) < RATE_AT_REST) and np.all(np.abs(rate1) < RATE_AT_REST):
+    """``traj`` with a run-up before it and a ramp-out after it where its ends are in motion.
+
+    The pieces are of the trajectory's own kind: quintic when it gives accelerations, else
+    cubic Hermite (rates as given, or the spline's at the samples, whose cubic pieces they
+    reproduce); a cubic run-up has the constant acceleration v/T.
+    """
+    rate0, rate1 = _end_rates(traj, config)
+    start, end = np.any(np.abs(rate0) >= RATE_AT_REST), np.any(np.abs(rate1) >= RATE_AT_REST)
+    if not (start or end):
         return traj
+    t, q = traj.t, traj.q
+    dq = traj.dq if traj.dq is not None else traj.evaluate(t)[1]
+    ddq = traj.ddq
     zero = np.zeros((1, 3))
-    if np.any(np.abs(rate0) >= RATE_AT_REST):
+    if start:
         T = ramp_time(rate0, config)
         t = np.concatenate(([t[0] - T], t))
         q = np.vstack((q[:1] - dq[:1] * T / 2, q))
-        dq, ddq = np.vstack((zero, dq)), np.vstack((zero, ddq))
-    if np.any(np.abs(rate1) >= RATE_AT_REST):
+        dq = np.vstack((zero, dq))
+        ddq = None if ddq is None else np.vstack((zero, ddq))
+    if end:
         T = ramp_time(rate1, config)
         # past the last sample to rest, then back to it (rest to rest in 2T, a gentler piece):
         # the move ends where the trajectory does
         t = np.concatenate((t, [t[-1] + T, t[-1] + 3 * T]))
         q = np.vstack((q, q[-1:] + dq[-1:] * T / 2, q[-1:]))
-        dq, ddq = np.vstack((dq, zero, zero)), np.vstack((ddq, zero, zero))
+        dq = np.vstack((dq, zero, zero))
+        ddq = None if ddq is None else np.vstack((ddq, zero, zero))
     return JointTrajectory(t - t[0], q, dq, ddq)

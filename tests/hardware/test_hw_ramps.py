@@ -68,3 +68,15 @@ def test_the_motors_follow_the_ramped_circle_and_drop_steps_of_the_jump(emulator
         board.close()
     assert any(v != 0 for v in lost["jump"]), lost              # a start at 24 800 steps/s from rest
     assert lost["ramped"] == (0, 0, 0), lost
+
+
+def test_with_rates_only_the_cubic_pieces_are_kept_between_the_samples():
+    # (a quintic through accelerations sampled at the knots would bend a C¹ cubic Hermite path)
+    robot, circle = circle_trajectory("3rus")
+    cfg = config_for("3rus")
+    rates = JointTrajectory(circle.t[:201], circle.q[:201], circle.dq[:201])
+    moved = with_ramps(rates, cfg)
+    assert moved.ddq is None and jumps(moved, cfg) == []
+    mid = 0.5 * (rates.t[10:-10] + rates.t[11:-9])
+    np.testing.assert_allclose(moved.evaluate(mid - rates.t[0] + moved.t[1])[0], rates.evaluate(mid)[0],
+                               rtol=0, atol=1e-12)
